@@ -1,0 +1,8 @@
+# The daemon's modules, in dependency order: each may use only the ones above it.
+add_subdirectory(common)       # errors, clock
+add_subdirectory(model)        # the paper's equations (Eigen only)
+add_subdirectory(calibration)  # calibration files ↔ model::Calibration
+add_subdirectory(config)       # TOML config and case files → plain structs
+add_subdirectory(capture)      # frame sources: v4l2, images, video, sim
+add_subdirectory(tracking)     # ArUco detection and marker pose
+add_subdirectory(app)          # frame loop, status, command line, the ostd binary

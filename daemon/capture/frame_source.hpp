@@ -1,0 +1,44 @@
+#pragma once
+// The seam between the frame loop and whatever produces camera frames. A source hands
+// out the newest frame it has; older frames it skipped are counted as dropped, never
+// queued, because an optical see-through overlay must show the present, not the past.
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include <Eigen/Core>
+#include <opencv2/core/mat.hpp>
+
+#include "daemon/config/config.hpp"
+
+namespace ostd::capture {
+
+struct Frame {
+  cv::Mat gray;              // CV_8UC1, camera.width × camera.height
+  int64_t t_capture_us = 0;  // CLOCK_MONOTONIC, when the sensor finished the frame
+  uint64_t sequence = 0;     // counts from 0 in the order frames were produced
+  // sim: only — the marker→camera transform the frame was rendered with (millimetres).
+  std::optional<Eigen::Matrix4d> T_cam_marker_truth;
+};
+
+class FrameSource {
+ public:
+  virtual ~FrameSource() = default;
+  // Blocks until a frame is available and returns the newest one; std::nullopt when
+  // a finite source (images:, video:, a finished sim path) is exhausted.
+  // Throws ostd::Error with the device or file name when capture fails.
+  virtual std::optional<Frame> next() = 0;
+  // Frames produced but skipped because a newer one was already there.
+  virtual uint64_t dropped() const { return 0; }
+  // e.g. "v4l2:/dev/video0 640x480 YUYV 30 fps" — for the log and the status line.
+  virtual std::string describe() const = 0;
+};
+
+// Opens the source named by a URI (see config::CameraConfig::source). `sim` and
+// `tracking` are used by sim: only. Throws ostd::Error naming the URI on failure.
+std::unique_ptr<FrameSource> open_source(const std::string& uri, const config::CameraConfig& cam,
+                                         const config::SimConfig& sim,
+                                         const config::TrackingConfig& tracking);
+
+}  // namespace ostd::capture

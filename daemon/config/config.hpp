@@ -1,0 +1,80 @@
+#pragma once
+// The daemon's configuration as plain values. Parsing and checking live in
+// config_parser.hpp; every other module reads these structs and never sees TOML.
+// The defaults here are the documented defaults of config/ostd.toml: a key left out
+// of the file takes the value written here.
+#include <array>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace ostd::config {
+
+// [camera] — the tracking camera, or whatever stands in for it.
+struct CameraConfig {
+  // v4l2:/dev/videoN | images:DIR | video:FILE | sim:
+  std::string source = "sim:";
+  int width = 640;    // pixels
+  int height = 480;   // pixels
+  double fps = 30.0;  // requested frame rate (v4l2), pacing of sim/images/video
+  std::string pixel_format = "YUYV";  // YUYV | MJPEG | GREY (v4l2 only)
+  bool loop = false;                  // images:/video: start again at the end
+};
+
+// [tracking] — the square marker on the jaw model.
+struct TrackingConfig {
+  std::string dictionary = "DICT_4X4_50";  // an OpenCV ArUco predefined dictionary name
+  std::vector<int> marker_ids = {0};       // ids that belong to the case
+  double marker_size_mm = 50.0;            // black square's side length
+};
+
+// [display] — the microdisplay back-end. Its resolution belongs to the calibration,
+// because the calibrated projection maps into that display's pixels.
+struct DisplayConfig {
+  std::string backend = "offscreen";  // offscreen (drm comes with the device back-end)
+  std::filesystem::path png;          // offscreen: where to write the picture; empty = nowhere
+  int png_every = 0;       // write every Nth presented frame; 0 = only the last one, at exit
+  double brightness = 1.0;  // 0..1, scales the overlay's colours
+};
+
+// [sim] — the simulated headset camera (source "sim:"). Its image size is
+// camera.width × camera.height. Defaults reproduce the paper's section 5.4 set-up.
+struct SimConfig {
+  // Truth intrinsics the frames are rendered with: fx, skew, cx, fy, cy (Table 1).
+  std::array<double, 5> intrinsics = {520.7812, -0.1944, 330.9274, 520.6107, 237.5057};
+  std::array<double, 5> distortion = {0, 0, 0, 0, 0};  // k1 k2 p1 p2 k3 (OpenCV order)
+  double noise_sigma = 2.0;  // Gaussian sensor noise, grey levels (0..255 scale)
+  double blur_sigma_px = 0.6;  // Gaussian defocus/motion blur, pixels; 0 = sharp
+  double exposure = 1.0;       // gain on the scene's radiance; 1 = well exposed
+  // "xy-table": the paper's experiment, the marker moved left and right in steps;
+  // "static": the marker held still at the start position.
+  std::string path = "xy-table";
+  double distance_mm = 400.0;  // marker to camera along the optical axis
+  std::array<double, 2> center_mm = {0.0, -100.0};  // table's zero position, camera x, y
+  double step_mm = 5.0;                             // one step of the XY table
+  int steps = 4;                                    // steps to each side of zero
+  int frames_per_step = 15;                         // frames held at each position
+  std::array<double, 3> tilt_deg = {0.0, 0.0, 0.0};  // marker rotation about x, y, z
+  unsigned seed = 1;                                 // noise generator seed
+};
+
+// [run] — the frame loop.
+struct RunConfig {
+  int frames = 0;                  // stop after this many frames; 0 = run until stopped
+  double status_interval_s = 1.0;  // status line period on stderr
+};
+
+struct Config {
+  std::filesystem::path file;  // the file this was read from (for messages)
+  CameraConfig camera;
+  TrackingConfig tracking;
+  DisplayConfig display;
+  SimConfig sim;
+  RunConfig run;
+  // [calibration] file and [case] file; relative paths in the TOML resolve against the
+  // config file's folder, and are stored here already resolved.
+  std::filesystem::path calibration_file = "calibration/paper-device.yaml";
+  std::filesystem::path case_file = "cases/example/case.toml";
+};
+
+}  // namespace ostd::config

@@ -1,0 +1,35 @@
+#pragma once
+// The seam between the renderer and the thing that shows its pictures. A display owns
+// the EGL display, context and the surface the renderer draws into; back-ends differ
+// only in where the pixels go (an offscreen buffer written to PNG, or a KMS plane).
+// The renderer knows nothing of which one it has.
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include <opencv2/core/mat.hpp>
+
+namespace ostd::overlay {
+
+class Display {
+ public:
+  virtual ~Display() = default;
+  virtual int width() const = 0;   // pixels
+  virtual int height() const = 0;  // pixels
+  // Makes the display's GL ES 3 context current on the calling thread and binds the
+  // framebuffer that will be presented.
+  virtual void make_current() = 0;
+  // Shows what was drawn since the last present. Returns the CLOCK_MONOTONIC time in
+  // microseconds at which the picture was handed to the output.
+  virtual int64_t present() = 0;
+  // The picture last drawn, as 8-bit RGBA, top row first (reads back from the GPU).
+  virtual cv::Mat read_pixels() = 0;
+  virtual std::string describe() const = 0;
+};
+
+// Back-end "offscreen": Mesa's surfaceless EGL platform with a framebuffer object, so it
+// runs with no display server and no GPU (llvmpipe). Throws ostd::Error when EGL or
+// GL ES 3 cannot be had, with the EGL error named.
+std::unique_ptr<Display> open_offscreen_display(int width, int height);
+
+}  // namespace ostd::overlay

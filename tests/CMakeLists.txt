@@ -1,0 +1,14 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Tests find the shipped config, calibration and case through this path.
+set(OSTD_SOURCE_DIR ${PROJECT_SOURCE_DIR})
+
+add_subdirectory(generators)   # programs that make the project's own fixtures
+add_subdirectory(model)
+add_subdirectory(calibration)
+add_subdirectory(config)
+add_subdirectory(capture)
+add_subdirectory(tracking)
+add_subdirectory(overlay)
+add_subdirectory(e2e)
