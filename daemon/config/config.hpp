@@ -19,6 +19,8 @@ struct CameraConfig {
   double fps = 30.0;  // requested frame rate (v4l2), pacing of sim/images/video
   std::string pixel_format = "YUYV";  // YUYV | MJPEG | GREY (v4l2 only)
   bool loop = false;                  // images:/video: start again at the end
+
+  bool operator==(const CameraConfig&) const = default;
 };
 
 // [tracking] — the square marker on the jaw model.
@@ -26,6 +28,8 @@ struct TrackingConfig {
   std::string dictionary = "DICT_4X4_50";  // an OpenCV ArUco predefined dictionary name
   std::vector<int> marker_ids = {0};       // ids that belong to the case
   double marker_size_mm = 50.0;            // black square's side length
+
+  bool operator==(const TrackingConfig&) const = default;
 };
 
 // [display] — the microdisplay back-end. Its resolution belongs to the calibration,
@@ -35,6 +39,8 @@ struct DisplayConfig {
   std::filesystem::path png;          // offscreen: where to write the picture; empty = nowhere
   int png_every = 0;       // write every Nth presented frame; 0 = only the last one, at exit
   double brightness = 1.0;  // 0..1, scales the overlay's colours
+
+  bool operator==(const DisplayConfig&) const = default;
 };
 
 // [sim] — the simulated headset camera (source "sim:"). Its image size is
@@ -56,12 +62,16 @@ struct SimConfig {
   int frames_per_step = 15;                         // frames held at each position
   std::array<double, 3> tilt_deg = {0.0, 0.0, 0.0};  // marker rotation about x, y, z
   unsigned seed = 1;                                 // noise generator seed
+
+  bool operator==(const SimConfig&) const = default;
 };
 
 // [run] — the frame loop.
 struct RunConfig {
   int frames = 0;                  // stop after this many frames; 0 = run until stopped
   double status_interval_s = 1.0;  // status line period on stderr
+
+  bool operator==(const RunConfig&) const = default;
 };
 
 struct Config {
@@ -75,6 +85,8 @@ struct Config {
   // config file's folder, and are stored here already resolved.
   std::filesystem::path calibration_file = "calibration/paper-device.yaml";
   std::filesystem::path case_file = "cases/example/case.toml";
+
+  bool operator==(const Config&) const = default;
 };
 
 }  // namespace ostd::config

@@ -1,0 +1,268 @@
+// The case parser: a good case gives its objects with resolved meshes and placements, each
+// mistake is reported with FILE:LINE and the object's key, and the placement matrix is
+// T = Trans · Rz · Ry · Rx.
+#include <array>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "daemon/config/config_parser.hpp"
+#include "tests/config/temp_dir.hpp"
+
+namespace ostd::config {
+namespace {
+
+namespace fs = std::filesystem;
+using Vec4 = std::array<double, 4>;
+
+std::vector<std::string> messages(const std::vector<Diagnostic>& problems) {
+  std::vector<std::string> out;
+  for (const Diagnostic& d : problems) out.push_back(d.to_string());
+  return out;
+}
+
+Vec4 apply(const std::array<double, 16>& T, const Vec4& v) {
+  Vec4 out{};
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) out[r] += T[r * 4 + c] * v[c];
+  return out;
+}
+
+void expect_near(const Vec4& got, const Vec4& want) {
+  for (int i = 0; i < 4; ++i) EXPECT_NEAR(got[i], want[i], 1e-12) << "component " << i;
+}
+
+// A case folder with two dummy meshes: the parser checks only that they exist.
+class CaseFile : public ::testing::Test {
+ protected:
+  CaseFile() {
+    dir_.write("jaw.ply", "ply\n");
+    dir_.write("meshes/nerve.ply", "ply\n");
+  }
+
+  Parsed<Case> parse(std::string_view text) { return parse_case_file(write(text)); }
+  fs::path write(std::string_view text) { return dir_.write("case.toml", text); }
+  std::string file() const { return (dir_.path() / "case.toml").string(); }
+
+  // The single problem of a case text; fails the test if there is not exactly one.
+  std::string only_problem(std::string_view text) {
+    const std::vector<std::string> all = messages(parse(text).problems);
+    EXPECT_EQ(all.size(), 1u) << ::testing::PrintToString(all);
+    return all.empty() ? std::string() : all.front();
+  }
+
+  test_support::TempDir dir_;
+};
+
+TEST_F(CaseFile, GoodCaseGivesItsObjectsInOrder) {
+  const Parsed<Case> parsed = parse(R"(
+name = "Lower jaw"
+[[object]]
+name = "jaw"
+mesh = "jaw.ply"
+color = [0.85, 0.82, 0.75, 0.35]
+lit = false
+position_mm = [0.0, -45.0, 0.0]
+[[object]]
+name = "nerve_canal"
+mesh = "meshes/nerve.ply"
+)");
+  ASSERT_TRUE(parsed.value.has_value()) << ::testing::PrintToString(messages(parsed.problems));
+  const Case& c = *parsed.value;
+  EXPECT_EQ(c.file, dir_.path() / "case.toml");
+  EXPECT_EQ(c.name, "Lower jaw");
+  ASSERT_EQ(c.objects.size(), 2u);
+
+  EXPECT_EQ(c.objects[0].name, "jaw");
+  EXPECT_EQ(c.objects[0].mesh, dir_.path() / "jaw.ply");
+  EXPECT_EQ(c.objects[0].rgba, (std::array<double, 4>{0.85, 0.82, 0.75, 0.35}));
+  EXPECT_FALSE(c.objects[0].lit);
+  EXPECT_EQ(c.objects[0].T_marker_object,
+            (std::array<double, 16>{1, 0, 0, 0, 0, 1, 0, -45, 0, 0, 1, 0, 0, 0, 0, 1}));
+
+  // Left-out keys take the defaults of case.hpp.
+  const CaseObject defaults;
+  EXPECT_EQ(c.objects[1].name, "nerve_canal");
+  EXPECT_EQ(c.objects[1].mesh, dir_.path() / "meshes/nerve.ply");
+  EXPECT_EQ(c.objects[1].rgba, defaults.rgba);
+  EXPECT_TRUE(c.objects[1].lit);
+  EXPECT_EQ(c.objects[1].T_marker_object, defaults.T_marker_object);
+}
+
+TEST_F(CaseFile, AbsoluteMeshPathIsKept) {
+  const fs::path mesh = dir_.path() / "jaw.ply";
+  const Parsed<Case> parsed =
+      parse("name = \"c\"\n[[object]]\nname = \"a\"\nmesh = \"" + mesh.string() + "\"\n");
+  ASSERT_TRUE(parsed.value.has_value()) << ::testing::PrintToString(messages(parsed.problems));
+  EXPECT_EQ(parsed.value->objects[0].mesh, mesh);
+}
+
+TEST_F(CaseFile, MissingMeshNamesTheResolvedPath) {
+  EXPECT_EQ(only_problem("name = \"c\"\n[[object]]\nname = \"jaw\"\nmesh = \"gone/jaw.ply\"\n"),
+            file() + ":4: object[0].mesh: mesh file " + (dir_.path() / "gone/jaw.ply").string() +
+                " does not exist");
+}
+
+TEST_F(CaseFile, MeshThatIsAFolder) {
+  EXPECT_EQ(only_problem("name = \"c\"\n[[object]]\nname = \"jaw\"\nmesh = \"meshes\"\n"),
+            file() + ":4: object[0].mesh: mesh " + (dir_.path() / "meshes").string() +
+                " is not a regular file");
+}
+
+TEST_F(CaseFile, BadColour) {
+  EXPECT_EQ(only_problem("name = \"c\"\n[[object]]\nname = \"jaw\"\nmesh = \"jaw.ply\"\n"
+                         "color = [1.2, 0, 0, 1]\n"),
+            file() + ":5: object[0].color[0]: expected a number from 0 to 1 (r), got 1.2");
+  EXPECT_EQ(only_problem("name = \"c\"\n[[object]]\nname = \"jaw\"\nmesh = \"jaw.ply\"\n"
+                         "color = [1, 1, 1]\n"),
+            file() +
+                ":5: object[0].color: expected an array of 4 numbers [r, g, b, alpha], "
+                "got [1, 1, 1]");
+}
+
+TEST_F(CaseFile, UnknownKeyInAnObject) {
+  EXPECT_EQ(only_problem("name = \"c\"\n[[object]]\nname = \"jaw\"\nmesh = \"jaw.ply\"\n"
+                         "colour = [1, 1, 1, 1]\n"),
+            file() + ":5: object[0].colour: unknown key; did you mean object[0].color?");
+}
+
+TEST_F(CaseFile, UnknownTopLevelKeyOrTable) {
+  EXPECT_EQ(only_problem("name = \"c\"\nauthor = \"x\"\n[[object]]\nname = \"jaw\"\n"
+                         "mesh = \"jaw.ply\"\n"),
+            file() + ":2: author: unknown key; allowed at the top level: name, object");
+  // A misspelt [[objects]] is unknown, and then the case has no objects at all.
+  EXPECT_EQ(
+      messages(parse("name = \"c\"\n[[objects]]\nname = \"jaw\"\nmesh = \"jaw.ply\"\n").problems),
+      (std::vector<std::string>{
+          file() + ": the case has no objects; add at least one [[object]] table with a "
+                   "name and a mesh",
+          file() + ":2: objects: unknown table; did you mean object?"}));
+}
+
+TEST_F(CaseFile, NoObjects) {
+  EXPECT_EQ(only_problem("name = \"empty\"\n"),
+            file() +
+                ": the case has no objects; add at least one [[object]] table with a name "
+                "and a mesh");
+  EXPECT_EQ(only_problem("name = \"empty\"\nobject = []\n"),
+            file() +
+                ":2: object: the case has no objects; add at least one [[object]] table "
+                "with a name and a mesh");
+  EXPECT_EQ(only_problem("name = \"c\"\n[object]\nname = \"jaw\"\nmesh = \"jaw.ply\"\n"),
+            file() +
+                ":2: object: expected an array of tables, each written [[object]], got a "
+                "table");
+}
+
+TEST_F(CaseFile, DuplicateObjectNames) {
+  EXPECT_EQ(only_problem("name = \"c\"\n"
+                         "[[object]]\nname = \"jaw\"\nmesh = \"jaw.ply\"\n"
+                         "[[object]]\nname = \"jaw\"\nmesh = \"meshes/nerve.ply\"\n"),
+            file() +
+                ":6: object[1].name: \"jaw\" is already the name of object[0]; names must "
+                "be unique within a case");
+}
+
+TEST_F(CaseFile, MissingRequiredKeysNameTheObjectHeader) {
+  EXPECT_EQ(messages(parse("[[object]]\nlit = true\n").problems),
+            (std::vector<std::string>{
+                file() + ": name: missing; a case needs name = \"...\"",
+                file() + ":1: object[0].name: missing; every object needs a name",
+                file() + ":1: object[0].mesh: missing; every object needs a mesh file"}));
+}
+
+TEST_F(CaseFile, SeveralProblemsAreAllReportedInLineOrder) {
+  EXPECT_EQ(messages(parse(R"(name = "c"
+[[object]]
+name = "jaw"
+mesh = "jaw.ply"
+lit = "yes"
+[[object]]
+name = "jaw"
+mesh = "nerve.ply"
+rotation_deg = [0, 0]
+)")
+                         .problems),
+            (std::vector<std::string>{
+                file() + ":5: object[0].lit: expected true or false, got \"yes\"",
+                file() + ":7: object[1].name: \"jaw\" is already the name of object[0]; names "
+                         "must be unique within a case",
+                file() + ":8: object[1].mesh: mesh file " + (dir_.path() / "nerve.ply").string() +
+                    " does not exist",
+                file() + ":9: object[1].rotation_deg: expected an array of 3 numbers [about x, "
+                         "about y, about z], got [0, 0]"}));
+}
+
+TEST_F(CaseFile, SyntaxErrorGivesItsLine) {
+  const std::string problem = only_problem("name = \"c\"\n[[object]\n");
+  EXPECT_EQ(problem.rfind(file() + ":2: TOML syntax error: ", 0), 0u) << problem;
+}
+
+TEST(CaseFileMissing, NamesTheFileAndTheOsError) {
+  const test_support::TempDir dir;
+  const Parsed<Case> parsed = parse_case_file(dir.path() / "case.toml");
+  EXPECT_FALSE(parsed.value.has_value());
+  EXPECT_EQ(messages(parsed.problems),
+            std::vector<std::string>{(dir.path() / "case.toml").string() +
+                                     ": cannot read case file: No such file or directory"});
+}
+
+TEST(ShippedExampleCase, ParsesWithoutProblemsIfPresent) {
+  const fs::path example = fs::path(OSTD_SOURCE_DIR) / "config/cases/example/case.toml";
+  if (!fs::exists(example)) GTEST_SKIP() << example << " is not in the tree yet";
+  const Parsed<Case> parsed = parse_case_file(example);
+  EXPECT_EQ(messages(parsed.problems), std::vector<std::string>{});
+  ASSERT_TRUE(parsed.value.has_value());
+  EXPECT_FALSE(parsed.value->objects.empty());
+}
+
+// ---- the placement matrix ------------------------------------------------------------
+
+TEST(MarkerFromObject, NoRotationNoTranslationIsIdentity) {
+  EXPECT_EQ(marker_from_object({0, 0, 0}, {0, 0, 0}), CaseObject{}.T_marker_object);
+}
+
+TEST(MarkerFromObject, NinetyAboutXMapsYToZ) {
+  const auto T = marker_from_object({0, 0, 0}, {90, 0, 0});
+  expect_near(apply(T, {0, 1, 0, 0}), {0, 0, 1, 0});
+  expect_near(apply(T, {0, 0, 1, 0}), {0, -1, 0, 0});
+  expect_near(apply(T, {1, 0, 0, 0}), {1, 0, 0, 0});
+}
+
+TEST(MarkerFromObject, NinetyAboutYMapsZToXAndAboutZMapsXToY) {
+  expect_near(apply(marker_from_object({0, 0, 0}, {0, 90, 0}), {0, 0, 1, 0}), {1, 0, 0, 0});
+  expect_near(apply(marker_from_object({0, 0, 0}, {0, 0, 90}), {1, 0, 0, 0}), {0, 1, 0, 0});
+}
+
+TEST(MarkerFromObject, RotatesAboutXFirstThenYThenZ) {
+  // With T = Ry(90)·Rx(90): y → z (Rx) → x (Ry). The other order, Rx·Ry, would give z.
+  const auto T = marker_from_object({0, 0, 0}, {90, 90, 0});
+  expect_near(apply(T, {0, 1, 0, 0}), {1, 0, 0, 0});
+  expect_near(apply(T, {1, 0, 0, 0}), {0, 0, -1, 0});
+  // All three: x → x (Rx 90) → -z (Ry 90) → -z (Rz 90 leaves z).
+  const auto U = marker_from_object({0, 0, 0}, {90, 90, 90});
+  expect_near(apply(U, {1, 0, 0, 0}), {0, 0, -1, 0});
+  // y → z → x → y.
+  expect_near(apply(U, {0, 1, 0, 0}), {0, 1, 0, 0});
+}
+
+TEST(MarkerFromObject, TranslatesAfterRotating) {
+  const auto T = marker_from_object({10, 20, 30}, {0, 0, 90});
+  expect_near(apply(T, {1, 0, 0, 1}), {10, 21, 30, 1});  // a point: rotated, then moved
+  expect_near(apply(T, {1, 0, 0, 0}), {0, 1, 0, 0});     // a direction: rotated only
+  EXPECT_EQ(T[3], 10.0);
+  EXPECT_EQ(T[7], 20.0);
+  EXPECT_EQ(T[11], 30.0);
+}
+
+TEST_F(CaseFile, PlacementKeysGiveTheComposedMatrix) {
+  const Parsed<Case> parsed = parse(
+      "name = \"c\"\n[[object]]\nname = \"a\"\nmesh = \"jaw.ply\"\n"
+      "position_mm = [1, 2, 3]\nrotation_deg = [90, 0, 0]\n");
+  ASSERT_TRUE(parsed.value.has_value()) << ::testing::PrintToString(messages(parsed.problems));
+  EXPECT_EQ(parsed.value->objects[0].T_marker_object, marker_from_object({1, 2, 3}, {90, 0, 0}));
+}
+
+}  // namespace
+}  // namespace ostd::config
