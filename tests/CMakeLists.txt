@@ -12,3 +12,4 @@ add_subdirectory(capture)
 add_subdirectory(tracking)
 add_subdirectory(overlay)
 add_subdirectory(e2e)
+add_subdirectory(bench)     # `make bench`: figures, never pass/fail

@@ -1,0 +1,2 @@
+add_library(ostd_tracking marker_tracker.cpp)
+target_link_libraries(ostd_tracking PUBLIC ostd_model ostd_opencv Eigen3::Eigen PRIVATE ostd_common)

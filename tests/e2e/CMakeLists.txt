@@ -1,0 +1,17 @@
+add_executable(test_e2e test_cli.cpp ostd_process.cpp)
+target_link_libraries(test_e2e PRIVATE GTest::gtest_main ostd_opencv nlohmann_json::nlohmann_json)
+target_compile_definitions(test_e2e PRIVATE
+  OSTD_BINARY="$<TARGET_FILE:ostd>"
+  OSTD_SOURCE_DIR="${OSTD_SOURCE_DIR}"
+  OSTD_TEST_TMP="${CMAKE_BINARY_DIR}/test-tmp")
+add_dependencies(test_e2e ostd)
+gtest_discover_tests(test_e2e DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 600)
+
+add_executable(test_render_cli test_render_cli.cpp ostd_process.cpp)
+target_link_libraries(test_render_cli PRIVATE GTest::gtest_main ostd_model ostd_opencv)
+target_compile_definitions(test_render_cli PRIVATE
+  OSTD_BINARY="$<TARGET_FILE:ostd>"
+  OSTD_SOURCE_DIR="${OSTD_SOURCE_DIR}"
+  OSTD_TEST_TMP="${CMAKE_BINARY_DIR}/test-tmp")
+add_dependencies(test_render_cli ostd)
+gtest_discover_tests(test_render_cli DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 300)

@@ -1,0 +1,3 @@
+add_executable(test_tracking test_tracking.cpp)
+target_link_libraries(test_tracking PRIVATE GTest::gtest_main ostd_tracking ostd_capture ostd_common)
+gtest_discover_tests(test_tracking DISCOVERY_TIMEOUT 30)

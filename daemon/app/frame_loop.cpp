@@ -1,0 +1,166 @@
+#include "daemon/app/frame_loop.hpp"
+
+#include <array>
+#include <chrono>
+#include <cstdio>
+#include <system_error>
+#include <thread>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "daemon/app/latency_stats.hpp"
+#include "daemon/common/clock.hpp"
+#include "daemon/common/error.hpp"
+
+namespace ostd::app {
+namespace {
+
+// Whole-run latency distribution in 10 µs bins up to 1 s: a fixed size however long
+// the daemon runs, unlike a list of samples.
+class LatencyHistogram {
+ public:
+  void add(int64_t us) {
+    const int64_t bin = us < 0 ? 0 : us / kBinUs;
+    ++bins_[static_cast<std::size_t>(bin < kBins ? bin : kBins - 1)];
+    ++count_;
+  }
+  int64_t percentile(double q) const {
+    if (count_ == 0) return 0;
+    const auto target = static_cast<uint64_t>(q * static_cast<double>(count_) + 0.5);
+    uint64_t seen = 0;
+    for (std::size_t i = 0; i < bins_.size(); ++i) {
+      seen += bins_[i];
+      if (seen >= target && seen > 0) return static_cast<int64_t>(i) * kBinUs + kBinUs / 2;
+    }
+    return static_cast<int64_t>(kBins) * kBinUs;
+  }
+
+ private:
+  static constexpr int64_t kBinUs = 10;
+  static constexpr int64_t kBins = 100000;
+  std::array<uint64_t, kBins> bins_{};
+  uint64_t count_ = 0;
+};
+
+double ms(int64_t us) { return static_cast<double>(us) / 1000.0; }
+
+void print_status(std::ostream& out, double interval_s, uint64_t frames, uint64_t tracked,
+                  uint64_t dropped, Stages& stages) {
+  char line[512];
+  std::snprintf(line, sizeof line,
+                "ostd: %.1f fps | %s %llu/%llu | latency p50 %.1f ms p99 %.1f ms | detect %.2f "
+                "pose %.2f render %.2f present %.2f ms | dropped %llu",
+                static_cast<double>(frames) / interval_s, tracked > 0 ? "tracking" : "lost",
+                static_cast<unsigned long long>(tracked), static_cast<unsigned long long>(frames),
+                ms(stages.latency.percentile(0.5)), ms(stages.latency.percentile(0.99)),
+                ms(stages.detect.percentile(0.5)), ms(stages.pose.percentile(0.5)),
+                ms(stages.render.percentile(0.5)), ms(stages.present.percentile(0.5)),
+                static_cast<unsigned long long>(dropped));
+  out << line << std::endl;
+}
+
+}  // namespace
+
+void write_png_atomically(const std::filesystem::path& file, const cv::Mat& rgba) {
+  cv::Mat bgra;
+  cv::cvtColor(rgba, bgra, cv::COLOR_RGBA2BGRA);
+  // imwrite picks the encoder by extension, so the temporary name ends in .png too.
+  const std::filesystem::path tmp = file.parent_path() / ("." + file.filename().string() + ".tmp.png");
+  bool written = false;
+  try {
+    written = cv::imwrite(tmp.string(), bgra);
+  } catch (const cv::Exception& e) {
+    throw Error(file.string() + ": cannot write PNG: " + e.what());
+  }
+  if (!written) throw Error(file.string() + ": cannot write PNG (is the folder there and writable?)");
+  std::error_code ec;
+  std::filesystem::rename(tmp, file, ec);
+  if (ec) throw Error(file.string() + ": cannot write PNG: " + ec.message());
+}
+
+LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker& tracker,
+                           const model::Calibration& calibration, overlay::Display& display,
+                           overlay::Renderer& renderer, const LoopOptions& options,
+                           const std::atomic<bool>& stop) {
+  LoopSummary summary;
+  Stages stages;
+  auto histogram = std::make_unique<LatencyHistogram>();
+  const bool paced = options.pace_fps > 0.0 && !source.is_live();
+  const auto period_us = paced ? static_cast<int64_t>(1e6 / options.pace_fps) : 0;
+  const auto status_period_us = static_cast<int64_t>(options.status_interval_s * 1e6);
+
+  const int64_t t_start = monotonic_us();
+  int64_t t_status = t_start;
+  int64_t t_next_frame = t_start;
+  uint64_t interval_frames = 0;
+  uint64_t interval_tracked = 0;
+
+  display.make_current();
+  while (!stop.load(std::memory_order_relaxed)) {
+    if (options.frames > 0 && summary.frames >= static_cast<uint64_t>(options.frames)) break;
+    if (paced) {
+      const int64_t now = monotonic_us();
+      if (now < t_next_frame) std::this_thread::sleep_for(std::chrono::microseconds(t_next_frame - now));
+      t_next_frame += period_us;
+    }
+
+    const int64_t t_wait = monotonic_us();
+    std::optional<capture::Frame> frame = source.next();
+    if (!frame) break;  // a finite source is done
+    stages.wait.add(monotonic_us() - t_wait);
+
+    const tracking::TrackResult tracked = tracker.track(frame->gray);
+    stages.detect.add(tracked.detect_us);
+    stages.pose.add(tracked.pose_us);
+
+    const int64_t t_render = monotonic_us();
+    overlay::DrawParams params;
+    params.brightness = options.brightness;
+    if (tracked.detected) {
+      params.state = overlay::TrackingState::kTracking;
+      params.P_display_marker = model::display_projection(calibration, tracked.T_cam_marker);
+    }
+    renderer.draw(params);
+    const int64_t t_present = monotonic_us();
+    stages.render.add(t_present - t_render);
+    const int64_t t_shown = display.present();
+    stages.present.add(monotonic_us() - t_present);
+
+    const int64_t latency = t_shown - frame->t_capture_us;
+    stages.latency.add(latency);
+    histogram->add(latency);
+
+    ++summary.frames;
+    ++interval_frames;
+    if (tracked.detected) {
+      ++summary.tracked;
+      ++interval_tracked;
+    }
+    if (!options.png.empty() && options.png_every > 0 &&
+        summary.frames % static_cast<uint64_t>(options.png_every) == 0) {
+      write_png_atomically(options.png, display.read_pixels());
+    }
+
+    const int64_t now = monotonic_us();
+    if (options.status != nullptr && now - t_status >= status_period_us) {
+      print_status(*options.status, static_cast<double>(now - t_status) / 1e6, interval_frames,
+                   interval_tracked, source.dropped(), stages);
+      stages.clear();
+      interval_frames = 0;
+      interval_tracked = 0;
+      t_status = now;
+    }
+  }
+
+  if (!options.png.empty() && summary.frames > 0) {
+    write_png_atomically(options.png, display.read_pixels());
+  }
+  summary.dropped = source.dropped();
+  summary.latency_p50_us = histogram->percentile(0.5);
+  summary.latency_p99_us = histogram->percentile(0.99);
+  summary.seconds = static_cast<double>(monotonic_us() - t_start) / 1e6;
+  return summary;
+}
+
+}  // namespace ostd::app

@@ -1,0 +1,48 @@
+#pragma once
+// The daemon's one loop: capture → detect → pose → calibrated projection → render →
+// present → status. The capture timestamp of each frame travels with it to the moment
+// of presentation, so the latency in the status line is measured, not estimated.
+#include <atomic>
+#include <cstdint>
+#include <filesystem>
+#include <ostream>
+
+#include "daemon/capture/frame_source.hpp"
+#include "daemon/model/calibration.hpp"
+#include "daemon/tracking/marker_tracker.hpp"
+#include "overlay/display.hpp"
+#include "overlay/renderer.hpp"
+
+namespace ostd::app {
+
+struct LoopOptions {
+  int frames = 0;                  // stop after this many frames; 0 = until stopped
+  double status_interval_s = 1.0;  // period of the status line
+  // Non-live sources (sim:, images:, video:) are handed out at this rate so that the
+  // loop behaves as with a camera; 0 = as fast as possible. Live sources set the pace.
+  double pace_fps = 0.0;
+  std::filesystem::path png;  // empty: no picture written
+  int png_every = 0;          // 0: only the last frame, at the end
+  double brightness = 1.0;
+  std::ostream* status = nullptr;  // status lines go here (stderr in the daemon)
+};
+
+struct LoopSummary {
+  uint64_t frames = 0;
+  uint64_t tracked = 0;
+  uint64_t dropped = 0;  // frames the source skipped to stay on the newest one
+  int64_t latency_p50_us = 0;
+  int64_t latency_p99_us = 0;
+  double seconds = 0.0;
+};
+
+LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker& tracker,
+                           const model::Calibration& calibration, overlay::Display& display,
+                           overlay::Renderer& renderer, const LoopOptions& options,
+                           const std::atomic<bool>& stop);
+
+// Writes an RGBA picture (top row first) as PNG through a temporary file and a rename,
+// so a viewer or a copy never sees half a picture. Throws ostd::Error naming the file.
+void write_png_atomically(const std::filesystem::path& file, const cv::Mat& rgba);
+
+}  // namespace ostd::app

@@ -1,0 +1,75 @@
+// ostd: the optical see-through headset daemon and its tools, one binary with subcommands.
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+
+#include "daemon/app/commands.hpp"
+#include "daemon/app/session.hpp"
+
+#ifndef OSTD_VERSION
+#define OSTD_VERSION "unknown"
+#endif
+
+int main(int argc, char** argv) {
+  using ostd::app::default_config_path;
+  CLI::App app{"ostd — optical see-through overlay for dental implant training"};
+  app.set_version_flag("--version", std::string("ostd ") + OSTD_VERSION);
+  app.require_subcommand(1);
+
+  ostd::app::RunArgs run;
+  run.config = default_config_path();
+  std::string run_input;
+  int run_frames = -1;
+  std::string run_png;
+  CLI::App* cmd_run = app.add_subcommand(
+      "run", "Run the overlay daemon: capture, track, render, present; status on stderr");
+  cmd_run->add_option("--config", run.config, "Configuration file")->capture_default_str();
+  cmd_run->add_option("--input", run_input, "Frame source URI, overrides camera.source");
+  cmd_run->add_option("--frames", run_frames, "Stop after N frames, overrides run.frames")
+      ->check(CLI::NonNegativeNumber);
+  cmd_run->add_option("--png", run_png, "Write the microdisplay picture here, overrides display.png");
+
+  std::string check_file;
+  CLI::App* cmd_check =
+      app.add_subcommand("check-config", "Check a configuration file; one FILE:LINE: line per problem");
+  cmd_check->add_option("FILE", check_file, "Configuration file")->required();
+
+  ostd::app::TrackArgs track;
+  track.config = default_config_path();
+  CLI::App* cmd_track =
+      app.add_subcommand("track", "Track the marker in a frame source and print each frame's pose");
+  cmd_track->add_option("--config", track.config, "Configuration file")->capture_default_str();
+  cmd_track->add_option("--input", track.input, "Frame source URI (v4l2:, images:, video:, sim:)")
+      ->required();
+  cmd_track->add_option("--frames", track.frames, "Stop after N frames (0: until the source ends)")
+      ->check(CLI::NonNegativeNumber);
+  cmd_track->add_flag("--json", track.json, "One JSON object per frame on stdout");
+
+  ostd::app::RenderArgs render;
+  render.config = default_config_path();
+  CLI::App* cmd_render =
+      app.add_subcommand("render", "Render the microdisplay picture for one marker pose to PNG");
+  cmd_render->add_option("--config", render.config, "Configuration file")->capture_default_str();
+  cmd_render->add_option("--pose", render.pose, "JSON file {\"T_cam_marker\": [16 numbers]}")
+      ->required();
+  cmd_render->add_option("--out", render.out, "PNG file to write")->required();
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int status = app.exit(e);
+    // --help and --version are successes; every other parse error is a usage error.
+    return status == 0 ? 0 : 2;
+  }
+
+  if (*cmd_run) {
+    if (!run_input.empty()) run.input = run_input;
+    if (run_frames >= 0) run.frames = run_frames;
+    if (!run_png.empty()) run.png = run_png;
+    return ostd::app::run_command(run);
+  }
+  if (*cmd_check) return ostd::app::check_config_command(check_file);
+  if (*cmd_track) return ostd::app::track_command(track);
+  if (*cmd_render) return ostd::app::render_command(render);
+  return 2;
+}

@@ -1,0 +1,42 @@
+#include <iostream>
+
+#include <opencv2/core.hpp>
+
+#include "daemon/app/commands.hpp"
+#include "daemon/app/frame_loop.hpp"
+#include "daemon/app/output_devices.hpp"
+#include "daemon/app/pose_json.hpp"
+#include "daemon/app/session.hpp"
+#include "daemon/common/error.hpp"
+
+namespace ostd::app {
+
+int render_command(const RenderArgs& args) {
+  try {
+    const Session session = load_session(args.config);
+    const Eigen::Matrix4d T_cam_marker = read_pose_file(args.pose);
+    // Always offscreen: the picture is wanted in a file, whatever the box shows.
+    config::DisplayConfig display_config = session.config.display;
+    display_config.backend = "offscreen";
+    std::unique_ptr<overlay::Display> display = open_display(display_config, session.calibration);
+    overlay::Renderer renderer(*display, session.scene);
+    display->make_current();
+    overlay::DrawParams params;
+    params.state = overlay::TrackingState::kTracking;
+    params.brightness = session.config.display.brightness;
+    params.P_display_marker = model::display_projection(session.calibration, T_cam_marker);
+    renderer.draw(params);
+    display->present();
+    write_png_atomically(args.out, display->read_pixels());
+    return 0;
+  } catch (const Error& e) {
+    std::cerr << "ostd render: " << e.what() << std::endl;
+  } catch (const cv::Exception& e) {
+    std::cerr << "ostd render: OpenCV: " << e.what() << std::endl;
+  } catch (const std::exception& e) {
+    std::cerr << "ostd render: " << e.what() << std::endl;
+  }
+  return 1;
+}
+
+}  // namespace ostd::app

@@ -1,0 +1,34 @@
+#pragma once
+// Everything a subcommand needs from disk, loaded and checked once: the config, the
+// calibration it names and the case's meshes. Loading either succeeds completely or
+// throws ostd::Error with every problem found, so nothing half-loaded is ever used.
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "daemon/config/case.hpp"
+#include "daemon/config/config.hpp"
+#include "daemon/model/calibration.hpp"
+#include "overlay/renderer.hpp"
+
+namespace ostd::app {
+
+// --config when given, else /etc/ostd/ostd.toml on an installed box, else
+// config/ostd.toml of a source tree.
+std::filesystem::path default_config_path();
+
+config::Config load_config(const std::filesystem::path& file);
+config::Case load_case(const std::filesystem::path& file);
+// The case's objects with their meshes loaded, ready for the renderer.
+std::vector<overlay::SceneObject> load_scene(const config::Case& c);
+
+struct Session {
+  config::Config config;
+  model::Calibration calibration;
+  config::Case case_description;
+  std::vector<overlay::SceneObject> scene;
+};
+
+Session load_session(const std::filesystem::path& config_file);
+
+}  // namespace ostd::app

@@ -1,0 +1,65 @@
+#include <iostream>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+
+#include "daemon/app/commands.hpp"
+#include "daemon/app/output_devices.hpp"
+#include "daemon/app/pose_json.hpp"
+#include "daemon/app/session.hpp"
+#include "daemon/calibration/calibration_file.hpp"
+#include "daemon/common/error.hpp"
+#include "daemon/tracking/marker_tracker.hpp"
+
+namespace ostd::app {
+
+int track_command(const TrackArgs& args) {
+  try {
+    config::Config cfg = load_config(args.config);
+    cfg.camera.source = args.input;
+    const model::Calibration calibration = calibration::load_calibration(cfg.calibration_file);
+    std::unique_ptr<capture::FrameSource> source = open_camera(cfg, calibration);
+    tracking::MarkerTracker tracker(cfg.tracking, calibration.camera, calibration.distortion);
+
+    for (int n = 0; args.frames == 0 || n < args.frames; ++n) {
+      std::optional<capture::Frame> frame = source->next();
+      if (!frame) break;
+      const tracking::TrackResult r = tracker.track(frame->gray);
+      if (args.json) {
+        nlohmann::json line = {
+            {"frame", frame->sequence},
+            {"t_capture_us", frame->t_capture_us},
+            {"detected", r.detected},
+            {"marker_ids", r.marker_ids},
+            {"T_cam_marker", r.detected ? pose_to_json(r.T_cam_marker) : nlohmann::json()},
+        };
+        if (r.detected) {
+          line["marker_id"] = r.marker_id;
+          line["reprojection_error_px"] = r.reprojection_error_px;
+        }
+        if (frame->T_cam_marker_truth) {
+          line["T_cam_marker_truth"] = pose_to_json(*frame->T_cam_marker_truth);
+        }
+        std::cout << line.dump() << '\n';
+      } else if (r.detected) {
+        std::cout << "frame " << frame->sequence << ": marker " << r.marker_id << " at ("
+                  << r.T_cam_marker(0, 3) << ", " << r.T_cam_marker(1, 3) << ", "
+                  << r.T_cam_marker(2, 3) << ") mm, reprojection " << r.reprojection_error_px
+                  << " px\n";
+      } else {
+        std::cout << "frame " << frame->sequence << ": no marker of the case\n";
+      }
+    }
+    std::cout.flush();
+    return 0;
+  } catch (const Error& e) {
+    std::cerr << "ostd track: " << e.what() << std::endl;
+  } catch (const cv::Exception& e) {
+    std::cerr << "ostd track: OpenCV: " << e.what() << std::endl;
+  } catch (const std::exception& e) {
+    std::cerr << "ostd track: " << e.what() << std::endl;
+  }
+  return 1;
+}
+
+}  // namespace ostd::app

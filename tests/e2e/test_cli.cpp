@@ -1,0 +1,189 @@
+// End-to-end tests of the ostd binary: every subcommand as a user or a script calls it,
+// on the simulated headset and the offscreen display, and every kind of bad input.
+#include <gtest/gtest.h>
+
+#include <regex>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "tests/e2e/ostd_process.hpp"
+
+namespace ostd::test {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A config for tests: the shipped calibration and case, everything else from the
+// defaults unless `extra` says otherwise. fps 240 only speeds up the pacing of sim:.
+std::string test_config(const std::string& extra = "") {
+  const fs::path cfg = source_config_dir();
+  return "calibration = \"" + (cfg / "calibration/paper-device.yaml").string() + "\"\n" +
+         "case = \"" + (cfg / "cases/example/case.toml").string() + "\"\n" + extra;
+}
+
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override { dir_ = make_temp_dir(::testing::UnitTest::GetInstance()->current_test_info()->name()); }
+  void TearDown() override { fs::remove_all(dir_); }
+  fs::path write(const std::string& name, const std::string& text) {
+    write_file(dir_ / name, text);
+    return dir_ / name;
+  }
+  fs::path dir_;
+};
+
+TEST_F(Cli, HelpOnEverySubcommandAndVersion) {
+  for (const std::string sub : {"run", "check-config", "track", "render"}) {
+    const ProcessResult r = run_ostd({sub, "--help"});
+    EXPECT_EQ(r.status, 0) << sub;
+    EXPECT_NE(r.out.find("Usage"), std::string::npos) << sub << ": " << r.out;
+  }
+  const ProcessResult v = run_ostd({"--version"});
+  EXPECT_EQ(v.status, 0);
+  EXPECT_NE(v.out.find("ostd "), std::string::npos) << v.out;
+  EXPECT_EQ(run_ostd({}).status, 2) << "a subcommand is required";
+  EXPECT_EQ(run_ostd({"launch"}).status, 2) << "unknown subcommands are usage errors";
+}
+
+TEST_F(Cli, ShippedConfigIsValid) {
+  const ProcessResult r = run_ostd({"check-config", (source_config_dir() / "ostd.toml").string()});
+  EXPECT_EQ(r.status, 0) << r.out << r.err;
+  EXPECT_EQ(r.out, "");
+}
+
+TEST_F(Cli, CheckConfigReportsEveryProblemAsFileLine) {
+  const fs::path file = write("bad.toml", test_config(
+                                              "[camera]\n"
+                                              "width = 99999\n"
+                                              "colour = \"red\"\n"));
+  const ProcessResult r = run_ostd({"check-config", file.string()});
+  EXPECT_EQ(r.status, 1);
+  std::istringstream lines(r.out);
+  std::string line;
+  int count = 0;
+  const std::regex form("^" + file.string() + ":[0-9]+: .+");
+  while (std::getline(lines, line)) {
+    EXPECT_TRUE(std::regex_match(line, form)) << line;
+    ++count;
+  }
+  EXPECT_EQ(count, 2) << r.out;
+  EXPECT_NE(r.out.find(file.string() + ":4: camera.width"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find(file.string() + ":5: "), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("colour"), std::string::npos) << r.out;
+}
+
+TEST_F(Cli, CheckConfigReportsABrokenCalibrationAtTheLineThatNamesIt) {
+  const fs::path calib = write("broken.yaml", "%YAML:1.0\ncamera_matrix: [1, 2\n");
+  const fs::path file = write("ostd.toml", "# a box\ncalibration = \"" + calib.string() +
+                                               "\"\ncase = \"" +
+                                               (source_config_dir() / "cases/example/case.toml").string() +
+                                               "\"\n");
+  const ProcessResult r = run_ostd({"check-config", file.string()});
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.out.find(file.string() + ":2: calibration: " + calib.string()), std::string::npos)
+      << r.out;
+}
+
+TEST_F(Cli, RunOnTheSimulatedHeadsetTracksAndWritesThePicture) {
+  const fs::path config = write("ostd.toml", test_config("[camera]\nfps = 240\n"));
+  const fs::path png = dir_ / "display.png";
+  const ProcessResult r =
+      run_ostd({"run", "--config", config.string(), "--frames", "300", "--png", png.string()}, 300);
+  ASSERT_EQ(r.status, 0) << r.err;
+  // At 240 fps pacing and a status line a second there is at least one status line.
+  EXPECT_TRUE(std::regex_search(r.err, std::regex("ostd: [0-9.]+ fps \\| tracking [0-9]+/[0-9]+ \\| "
+                                                  "latency p50 [0-9.]+ ms p99 [0-9.]+ ms")))
+      << r.err;
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(r.err, m, std::regex("stopped after ([0-9]+) frames.*tracked ([0-9]+)")))
+      << r.err;
+  EXPECT_EQ(std::stoi(m[1]), 300);
+  // The default sim path keeps the whole marker in view with mild noise: every frame tracks.
+  EXPECT_GE(std::stoi(m[2]), 297) << r.err;
+  const cv::Mat picture = cv::imread(png.string(), cv::IMREAD_COLOR);
+  ASSERT_FALSE(picture.empty()) << "no picture at " << png;
+  EXPECT_EQ(picture.cols, 430);
+  EXPECT_EQ(picture.rows, 240);
+  cv::Mat gray;
+  cv::extractChannel(picture, gray, 1);
+  EXPECT_GT(cv::countNonZero(gray), 50) << "the overlay is drawn in the picture";
+}
+
+TEST_F(Cli, TrackPrintsOneJsonObjectPerFrameWithTheTruth) {
+  const fs::path config = write("ostd.toml", test_config());
+  const ProcessResult r =
+      run_ostd({"track", "--config", config.string(), "--input", "sim:", "--frames", "20", "--json"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  std::istringstream lines(r.out);
+  std::string line;
+  int n = 0;
+  while (std::getline(lines, line)) {
+    const nlohmann::json j = nlohmann::json::parse(line);
+    EXPECT_EQ(j.at("frame").get<int>(), n);
+    EXPECT_GT(j.at("t_capture_us").get<long long>(), 0);
+    ASSERT_TRUE(j.at("detected").get<bool>()) << line;
+    EXPECT_EQ(j.at("marker_ids"), nlohmann::json::array({0}));
+    const auto& T = j.at("T_cam_marker");
+    const auto& truth = j.at("T_cam_marker_truth");
+    ASSERT_EQ(T.size(), 16u);
+    ASSERT_EQ(truth.size(), 16u);
+    // Translation (entries 3, 7, 11): see tests/tracking for the justified bounds; here
+    // only that the CLI carries the tracker's result and the truth it was made with.
+    EXPECT_NEAR(T[3].get<double>(), truth[3].get<double>(), 1.0);
+    EXPECT_NEAR(T[7].get<double>(), truth[7].get<double>(), 1.0);
+    EXPECT_NEAR(T[11].get<double>(), truth[11].get<double>(), 5.0);
+    ++n;
+  }
+  EXPECT_EQ(n, 20);
+}
+
+TEST_F(Cli, MissingConfigNamesTheFile) {
+  const ProcessResult r = run_ostd({"run", "--config", (dir_ / "nowhere.toml").string()});
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find((dir_ / "nowhere.toml").string()), std::string::npos) << r.err;
+}
+
+TEST_F(Cli, CorruptConfigNamesFileAndLine) {
+  const fs::path config = write("ostd.toml", test_config("[camera\nwidth = 640\n"));
+  const ProcessResult r = run_ostd({"run", "--config", config.string(), "--frames", "1"});
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find(config.string() + ":3:"), std::string::npos) << r.err;
+}
+
+TEST_F(Cli, MissingCameraDeviceIsAClearError) {
+  const fs::path config = write("ostd.toml", test_config());
+  const ProcessResult r =
+      run_ostd({"run", "--config", config.string(), "--input", "v4l2:/dev/video99", "--frames", "1"});
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("/dev/video99"), std::string::npos) << r.err;
+}
+
+TEST_F(Cli, UnreadableCaseMeshNamesTheMesh) {
+  write("jaw.ply", "ply\nformat ascii 1.0\nthis is not a mesh\n");
+  const fs::path case_file = write("case.toml",
+                                   "name = \"broken\"\n[[object]]\nname = \"jaw\"\nmesh = \"jaw.ply\"\n");
+  const fs::path config = write(
+      "ostd.toml", "calibration = \"" + (source_config_dir() / "calibration/paper-device.yaml").string() +
+                       "\"\ncase = \"" + case_file.string() + "\"\n");
+  const ProcessResult r = run_ostd({"run", "--config", config.string(), "--frames", "1"});
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find((dir_ / "jaw.ply").string()), std::string::npos) << r.err;
+}
+
+TEST_F(Cli, UndecodableImageInAnImagesFolderNamesTheFile) {
+  const fs::path images = dir_ / "frames";
+  fs::create_directories(images);
+  write_file(images / "notes.txt", "not an image, and not named like one: skipped");
+  write_file(images / "000.png", "this is not a PNG");
+  const fs::path config = write("ostd.toml", test_config());
+  const ProcessResult r = run_ostd(
+      {"track", "--config", config.string(), "--input", "images:" + images.string(), "--json"});
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find((images / "000.png").string()), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("notes.txt"), std::string::npos) << r.err;
+}
+
+}  // namespace
+}  // namespace ostd::test
