@@ -1,0 +1,5 @@
+# Calibration files (OpenCV YAML) ↔ model::Calibration, checked on load and on save.
+add_library(ostd_calibration STATIC
+  calibration_file.cpp
+)
+target_link_libraries(ostd_calibration PUBLIC ostd_model ostd_common PRIVATE ostd_opencv)

@@ -1,0 +1,366 @@
+#include "daemon/calibration/calibration_file.hpp"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <ctime>
+#include <fstream>
+#include <sstream>
+#include <string_view>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "daemon/common/error.hpp"
+#include "daemon/model/transform.hpp"
+
+namespace ostd::calibration {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+// A calibration is a few hundred bytes; anything this large is the wrong file, and
+// refusing it keeps a mistaken path (a log, an image) from being read into memory.
+constexpr std::uintmax_t kMaxFileBytes = 1 << 20;
+
+std::string format_number(double v) {
+  std::ostringstream out;
+  out.precision(10);
+  out << v;
+  return out.str();
+}
+
+// What a node holds, for "expected X, got Y" messages.
+std::string describe(const cv::FileNode& n) {
+  if (n.isInt()) return "the integer " + std::to_string(static_cast<int>(n));
+  if (n.isReal()) return "the number " + format_number(static_cast<double>(n));
+  if (n.isString()) return "the string \"" + static_cast<std::string>(n) + "\"";
+  if (n.isSeq()) return "a sequence";
+  if (n.isMap()) return "a mapping";
+  return "nothing";
+}
+
+// Reads the keys of one document, naming `where` (the file) in every message.
+class Reader {
+ public:
+  Reader(const std::string& where, const cv::FileNode& root) : where_(where), root_(root) {}
+
+  [[noreturn]] void fail(std::string_view key, const std::string& what) const {
+    throw Error(where_ + ": " + std::string(key) + ": " + what);
+  }
+
+  cv::FileNode node(const char* key, const std::string& expected) const {
+    // A root that is not a mapping (a bare scalar or list) has no keys at all.
+    cv::FileNode n = root_.isMap() ? root_[key] : cv::FileNode();
+    if (n.empty() || n.isNone()) fail(key, "missing key (expected " + expected + ")");
+    return n;
+  }
+
+  int integer(const char* key, const std::string& expected) const {
+    const cv::FileNode n = node(key, expected);
+    if (!n.isInt()) fail(key, "expected " + expected + ", got " + describe(n));
+    return static_cast<int>(n);
+  }
+
+  int positive_integer(const char* key) const {
+    const std::string expected = "an integer > 0";
+    const int v = integer(key, expected);
+    if (v <= 0) fail(key, "expected " + expected + ", got " + std::to_string(v));
+    return v;
+  }
+
+  double number(const char* key, const std::string& expected) const {
+    const cv::FileNode n = node(key, expected);
+    if (!n.isInt() && !n.isReal()) fail(key, "expected " + expected + ", got " + describe(n));
+    return static_cast<double>(n);
+  }
+
+  std::string string(const char* key) const {
+    const std::string expected = "a string";
+    const cv::FileNode n = node(key, expected);
+    if (!n.isString()) fail(key, "expected " + expected + ", got " + describe(n));
+    return static_cast<std::string>(n);
+  }
+
+  // An !!opencv-matrix of exactly rows×cols (or cols×rows when `either_way`) single-channel
+  // numbers, returned as doubles. The size is checked before OpenCV allocates anything,
+  // so a corrupt "rows: 100000000" is a message, not an allocation.
+  cv::Mat_<double> matrix(const char* key, int rows, int cols, const std::string& expected,
+                          bool either_way = false) const {
+    const cv::FileNode n = node(key, expected);
+    if (!n.isMap()) fail(key, "expected " + expected + ", got " + describe(n));
+    const cv::FileNode r = n["rows"], c = n["cols"], dt = n["dt"], data = n["data"];
+    if (!r.isInt() || !c.isInt() || !dt.isString() || !data.isSeq()) {
+      fail(key, "expected " + expected + " (an !!opencv-matrix with rows, cols, dt and data)");
+    }
+    const int got_rows = static_cast<int>(r), got_cols = static_cast<int>(c);
+    const bool size_ok = (got_rows == rows && got_cols == cols) ||
+                         (either_way && got_rows == cols && got_cols == rows);
+    if (!size_ok) {
+      fail(key, "expected " + expected + ", got a " + std::to_string(got_rows) + "×" +
+                    std::to_string(got_cols) + " matrix");
+    }
+    const std::string type = static_cast<std::string>(dt);
+    if (type != "d" && type != "f") {
+      fail(key, "expected " + expected + " of dt d or f (floating point), got dt " + type);
+    }
+    if (data.size() != static_cast<size_t>(rows) * static_cast<size_t>(cols)) {
+      fail(key, "expected " + expected + ", got " + std::to_string(data.size()) +
+                    " data values for " + std::to_string(rows * cols) + " entries");
+    }
+    cv::Mat m;
+    n >> m;
+    cv::Mat_<double> out;
+    m.convertTo(out, CV_64F);
+    if (!cv::checkRange(out)) fail(key, "expected " + expected + " of finite numbers");
+    return out.reshape(1, got_rows);
+  }
+
+ private:
+  const std::string& where_;
+  cv::FileNode root_;
+};
+
+// The rules a calibration must satisfy, whether it comes from a file or is about to be
+// written to one. `where` prefixes every message.
+void validate(const std::string& where, const model::Calibration& c) {
+  const auto fail = [&](std::string_view key, const std::string& what) {
+    throw Error(where + ": " + std::string(key) + ": " + what);
+  };
+  const model::Intrinsics& k = c.camera;
+  if (!(std::isfinite(k.fx) && std::isfinite(k.fy) && std::isfinite(k.cx) && std::isfinite(k.cy) &&
+        std::isfinite(k.skew)) ||
+      !(k.fx > 0.0) || !(k.fy > 0.0)) {
+    fail("camera_matrix", "expected a 3×3 matrix with fx, fy > 0, got fx = " + format_number(k.fx) +
+                              ", fy = " + format_number(k.fy));
+  }
+  const model::Distortion& d = c.distortion;
+  if (!(std::isfinite(d.k1) && std::isfinite(d.k2) && std::isfinite(d.p1) && std::isfinite(d.p2) &&
+        std::isfinite(d.k3))) {
+    fail("distortion_coefficients", "expected a 1×5 matrix (k1 k2 p1 p2 k3) of finite numbers");
+  }
+  const auto positive = [&](const char* key, int v) {
+    if (v <= 0) fail(key, "expected an integer > 0, got " + std::to_string(v));
+  };
+  positive("image_width", c.image_width);
+  positive("image_height", c.image_height);
+  if (!model::is_rigid(c.T_eye_cam)) {
+    const Eigen::Matrix3d R = c.T_eye_cam.topLeftCorner<3, 3>();
+    std::ostringstream got;
+    got.precision(6);
+    got << "max |RᵀR − I| = "
+        << ((R.transpose() * R) - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff()
+        << ", det R = " << R.determinant() << ", last row = " << c.T_eye_cam.row(3);
+    fail("T_eye_cam",
+         "expected a rigid transform (R orthonormal, det R = +1, last row 0 0 0 1, within " +
+             format_number(model::kRigidTolerance) + "), got " + got.str());
+  }
+  if (!(std::isfinite(c.scale_factor) && c.scale_factor > 0.0)) {
+    fail("scale_factor", "expected a number > 0, got " + format_number(c.scale_factor));
+  }
+  positive("display_width", c.display_width);
+  positive("display_height", c.display_height);
+}
+
+// What OpenCV's exception says, in words for the message. Its YAML parser puts the
+// location and reason, "(4): Missing , between the elements", where the function name
+// usually goes, and the parser's own function name in err.
+std::string opencv_reason(const cv::Exception& e) {
+  if (e.code == cv::Error::StsParseError) {
+    const size_t close = e.func.find("): ");
+    if (!e.func.empty() && e.func.front() == '(' && close != std::string::npos) {
+      return "parse error at line " + e.func.substr(1, close - 1) + ": " + e.func.substr(close + 3);
+    }
+    return "parse error: " + e.func;
+  }
+  return e.err;
+}
+
+// Parses and checks one calibration document held in memory.
+model::Calibration parse(const std::string& where, const std::string& text) {
+  // Caught here rather than by OpenCV, whose messages for these cases (an assertion on
+  // its buffer, "unsupported format") do not tell the reader what is wrong with the file.
+  if (text.empty())
+    throw Error(where + ": the file is empty (expected an OpenCV YAML calibration)");
+  if (text.find('\0') != std::string::npos) {
+    throw Error(where + ": not a text file (expected an OpenCV YAML calibration)");
+  }
+  if (text.rfind("%YAML", 0) != 0) {
+    throw Error(where + ": expected an OpenCV YAML file, whose first line is %YAML:1.0");
+  }
+  model::Calibration c;
+  try {
+    cv::FileStorage storage(text, cv::FileStorage::READ | cv::FileStorage::MEMORY);
+    if (!storage.isOpened()) throw Error(where + ": not an OpenCV YAML file (cannot parse it)");
+    const Reader in(where, storage.root());
+
+    const int version = in.integer("schema_version", "an integer");
+    if (version != kSchemaVersion) {
+      in.fail("schema_version", "unknown version " + std::to_string(version) +
+                                    " (this ostd reads version " + std::to_string(kSchemaVersion) +
+                                    ")");
+    }
+    in.string("method");
+    in.string("date");
+
+    const std::string k_expected = "a 3×3 matrix with fx, fy > 0";
+    const cv::Mat_<double> K = in.matrix("camera_matrix", 3, 3, k_expected);
+    // Eq. 3's shape; anything else below the first row is not a pinhole camera matrix.
+    if (K(1, 0) != 0.0 || K(2, 0) != 0.0 || K(2, 1) != 0.0 || K(2, 2) != 1.0) {
+      in.fail("camera_matrix",
+              "expected " + k_expected + " of the form [fx skew cx; 0 fy cy; 0 0 1]");
+    }
+    c.camera = {K(0, 0), K(1, 1), K(0, 2), K(1, 2), K(0, 1)};
+
+    // 5×1 is accepted as well: OpenCV's calibration functions hand out either.
+    const cv::Mat_<double> D = in.matrix("distortion_coefficients", 1, 5,
+                                         "a 1×5 matrix (k1 k2 p1 p2 k3)", /*either_way=*/true);
+    c.distortion = {D(0), D(1), D(2), D(3), D(4)};
+
+    c.image_width = in.positive_integer("image_width");
+    c.image_height = in.positive_integer("image_height");
+
+    const cv::Mat_<double> T = in.matrix("T_eye_cam", 4, 4, "a 4×4 rigid transform");
+    for (int r = 0; r < 4; ++r) {
+      for (int col = 0; col < 4; ++col) c.T_eye_cam(r, col) = T(r, col);
+    }
+
+    c.scale_factor = in.number("scale_factor", "a number > 0");
+    c.display_width = in.positive_integer("display_width");
+    c.display_height = in.positive_integer("display_height");
+  } catch (const cv::Exception& e) {
+    // OpenCV's parser reports truncated or corrupt YAML by throwing; its err text says
+    // what it choked on, and the file name makes it actionable.
+    throw Error(where + ": not a readable OpenCV YAML file (" + opencv_reason(e) + ")");
+  }
+  validate(where, c);
+  return c;
+}
+
+std::string read_file(const fs::path& path) {
+  const std::string where = path.string();
+  std::error_code ec;
+  const fs::file_status status = fs::status(path, ec);
+  if (ec || !fs::exists(status)) throw Error(where + ": cannot read: no such file");
+  if (!fs::is_regular_file(status)) throw Error(where + ": cannot read: not a regular file");
+  const std::uintmax_t size = fs::file_size(path, ec);
+  if (!ec && size > kMaxFileBytes) {
+    throw Error(where + ": too large for a calibration file (" + std::to_string(size) + " bytes)");
+  }
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(where + ": cannot read: " + std::strerror(errno));
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (in.bad()) throw Error(where + ": cannot read: " + std::strerror(errno));
+  return text.str();
+}
+
+std::string utc_now() {
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&now, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+std::string to_yaml(const model::Calibration& c, const std::string& method) {
+  cv::FileStorage out(
+      ".yaml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+  out.writeComment(
+      "ostd calibration (see config/calibration/README.md). T_eye_cam maps tracking-camera "
+      "coordinates into eye coordinates; millimetres, radians, pixels.");
+  out << "schema_version" << kSchemaVersion;
+  out << "method" << method;
+  out << "date" << utc_now();
+  out << "camera_matrix" << cv::Mat(cv::Matx33d(c.camera.K().data()).t());
+  const model::Distortion& d = c.distortion;
+  out << "distortion_coefficients" << cv::Mat(cv::Matx<double, 1, 5>(d.k1, d.k2, d.p1, d.p2, d.k3));
+  out << "image_width" << c.image_width;
+  out << "image_height" << c.image_height;
+  // Eigen is column-major; the transpose of the column-major buffer read as row-major
+  // is the matrix itself.
+  out << "T_eye_cam" << cv::Mat(cv::Matx44d(c.T_eye_cam.data()).t());
+  out << "scale_factor" << c.scale_factor;
+  out << "display_width" << c.display_width;
+  out << "display_height" << c.display_height;
+  return out.releaseAndGetString();
+}
+
+void write_all(int fd, const std::string& bytes, const std::string& what) {
+  size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      throw Error(what + ": cannot write: " + std::strerror(errno));
+    }
+    done += static_cast<size_t>(n);
+  }
+}
+
+void fsync_directory(const fs::path& dir, const std::string& where) {
+  const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd < 0) throw Error(where + ": cannot open its folder to sync it: " + std::strerror(errno));
+  const int rc = ::fsync(fd);
+  const int err = errno;
+  ::close(fd);
+  if (rc != 0) throw Error(where + ": cannot sync its folder: " + std::strerror(err));
+}
+
+}  // namespace
+
+model::Calibration load_calibration(const fs::path& path) {
+  return parse(path.string(), read_file(path));
+}
+
+void save_calibration(const fs::path& path, const model::Calibration& calibration,
+                      const std::string& method) {
+  const std::string where = path.string();
+  validate(where, calibration);
+  if (method.empty()) throw Error(where + ": method: expected a non-empty string");
+  const std::string text = to_yaml(calibration, method);
+  // Reading back what is about to be written proves the bytes are a file this code
+  // accepts (a method string with odd characters, say, cannot produce an unreadable file).
+  parse(where + " (as about to be written)", text);
+
+  const fs::path dir = path.parent_path().empty() ? fs::path(".") : path.parent_path();
+  std::string temp = (dir / ("." + path.filename().string() + ".tmp-XXXXXX")).string();
+  std::vector<char> name(temp.begin(), temp.end());
+  name.push_back('\0');
+  const int fd = ::mkostemp(name.data(), O_CLOEXEC);
+  if (fd < 0) {
+    throw Error(where + ": cannot create a temporary file in " + dir.string() + ": " +
+                std::strerror(errno));
+  }
+  temp = name.data();
+  bool open = true;
+  try {
+    // mkostemp creates 0600; a calibration is not secret and other tools read it.
+    if (::fchmod(fd, 0644) != 0) throw Error(temp + ": cannot chmod: " + std::strerror(errno));
+    write_all(fd, text, temp);
+    if (::fsync(fd) != 0) throw Error(temp + ": cannot sync: " + std::strerror(errno));
+    // Linux releases the descriptor even when close fails, so it is never closed twice
+    // (a second close could hit a descriptor another thread has been given meanwhile).
+    open = false;
+    if (::close(fd) != 0) throw Error(temp + ": cannot close: " + std::strerror(errno));
+  } catch (...) {
+    if (open) ::close(fd);
+    ::unlink(temp.c_str());
+    throw;
+  }
+  if (::rename(temp.c_str(), path.c_str()) != 0) {
+    const int err = errno;
+    ::unlink(temp.c_str());
+    throw Error(where + ": cannot replace it with " + temp + ": " + std::strerror(err));
+  }
+  // The rename is durable only once the folder's entry is on disk.
+  fsync_directory(dir, where);
+}
+
+}  // namespace ostd::calibration

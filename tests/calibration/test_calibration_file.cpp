@@ -1,0 +1,340 @@
+// Calibration files: round trip, the shipped paper device, and that every kind of bad
+// file is refused with a message naming the file, the key and what was expected.
+#include <stdlib.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <Eigen/Geometry>
+
+#include "daemon/calibration/calibration_file.hpp"
+#include "daemon/common/error.hpp"
+#include "daemon/model/transform.hpp"
+
+namespace ostd::calibration {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+using ::testing::StartsWith;
+
+const fs::path kPaperDevice = fs::path(OSTD_SOURCE_DIR) / "config/calibration/paper-device.yaml";
+
+std::string read(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+void write(const fs::path& p, const std::string& text) {
+  std::ofstream out(p, std::ios::binary | std::ios::trunc);
+  out << text;
+}
+
+// Replaces the first occurrence of `from` in `text`; fails the test if it is absent, so a
+// change to the shipped file cannot silently turn a bad-file test into a good-file one.
+std::string replace(std::string text, const std::string& from, const std::string& to) {
+  const size_t at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << "fixture text not found: " << from;
+  if (at != std::string::npos) text.replace(at, from.size(), to);
+  return text;
+}
+
+std::vector<std::string> entries(const fs::path& dir) {
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename().string());
+  return names;
+}
+
+// The error message load_calibration gives for `path`, or "" if it loaded.
+std::string load_error(const fs::path& path) {
+  try {
+    load_calibration(path);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+class CalibrationFile : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::string tmpl = (fs::temp_directory_path() / "ostd-calibration-test-XXXXXX").string();
+    ASSERT_NE(mkdtemp(tmpl.data()), nullptr);
+    dir = tmpl;
+    paper_text = read(kPaperDevice);
+    ASSERT_FALSE(paper_text.empty()) << kPaperDevice;
+  }
+  void TearDown() override { fs::remove_all(dir); }
+
+  // Writes a variant of the shipped file and returns load_calibration's message for it.
+  std::string error_for(const std::string& text, const std::string& name = "bad.yaml") {
+    const fs::path p = dir / name;
+    write(p, text);
+    return load_error(p);
+  }
+
+  model::Calibration valid() const {
+    model::Calibration c;
+    c.camera = {500.5, 501.25, 321.125, 243.75, 0.125};
+    c.distortion = {-0.1, 0.02, 0.001, -0.002, 0.003};
+    c.image_width = 1280;
+    c.image_height = 720;
+    c.T_eye_cam = model::make_rigid(
+        Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, -1).normalized()).toRotationMatrix(),
+        Eigen::Vector3d(-121.241, 2.0144, -20.8211));
+    c.scale_factor = 4.71428;
+    c.display_width = 430;
+    c.display_height = 240;
+    return c;
+  }
+
+  fs::path dir;
+  std::string paper_text;
+};
+
+TEST_F(CalibrationFile, ShippedPaperDeviceLoadsWithTableOneValues) {
+  const model::Calibration c = load_calibration(kPaperDevice);
+  // Exact: the file holds these decimals and the parser's strtod is correctly rounded.
+  EXPECT_EQ(c.camera.fx, 520.7812);
+  EXPECT_EQ(c.camera.skew, -0.1944);
+  EXPECT_EQ(c.camera.cx, 330.9274);
+  EXPECT_EQ(c.camera.fy, 520.6107);
+  EXPECT_EQ(c.camera.cy, 237.5057);
+  EXPECT_TRUE(c.distortion.is_zero());
+  EXPECT_EQ(c.image_width, 640);
+  EXPECT_EQ(c.image_height, 480);
+  EXPECT_TRUE((c.T_eye_cam.topLeftCorner<3, 3>().isIdentity(0.0)));
+  EXPECT_EQ(c.T_eye_cam(0, 3), -121.241);
+  EXPECT_EQ(c.T_eye_cam(1, 3), 2.0144);
+  EXPECT_EQ(c.T_eye_cam(2, 3), -20.8211);
+  EXPECT_EQ(c.T_eye_cam.row(3), Eigen::RowVector4d(0, 0, 0, 1));
+  EXPECT_EQ(c.scale_factor, 4.71428);
+  EXPECT_EQ(c.display_width, 430);
+  EXPECT_EQ(c.display_height, 240);
+}
+
+TEST_F(CalibrationFile, SaveThenLoadGivesBackEveryValueExactly) {
+  const fs::path p = dir / "device.yaml";
+  const model::Calibration c = valid();
+  save_calibration(p, c, "spaam");
+  const std::string text = read(p);
+  EXPECT_THAT(text, StartsWith("%YAML:1.0"));
+  EXPECT_THAT(text, HasSubstr("method: spaam"));
+  EXPECT_THAT(text, HasSubstr("schema_version: 1"));
+  const model::Calibration back = load_calibration(p);
+  // Exact: OpenCV writes doubles with 17 significant digits, enough to round-trip.
+  EXPECT_EQ(back.camera.fx, c.camera.fx);
+  EXPECT_EQ(back.camera.fy, c.camera.fy);
+  EXPECT_EQ(back.camera.cx, c.camera.cx);
+  EXPECT_EQ(back.camera.cy, c.camera.cy);
+  EXPECT_EQ(back.camera.skew, c.camera.skew);
+  EXPECT_EQ(back.distortion.k1, c.distortion.k1);
+  EXPECT_EQ(back.distortion.k2, c.distortion.k2);
+  EXPECT_EQ(back.distortion.p1, c.distortion.p1);
+  EXPECT_EQ(back.distortion.p2, c.distortion.p2);
+  EXPECT_EQ(back.distortion.k3, c.distortion.k3);
+  EXPECT_EQ(back.image_width, c.image_width);
+  EXPECT_EQ(back.image_height, c.image_height);
+  EXPECT_EQ(back.T_eye_cam, c.T_eye_cam);  // also catches a row/column-major mix-up
+  EXPECT_EQ(back.scale_factor, c.scale_factor);
+  EXPECT_EQ(back.display_width, c.display_width);
+  EXPECT_EQ(back.display_height, c.display_height);
+}
+
+TEST_F(CalibrationFile, SavingThePaperDeviceReproducesTheShippedValues) {
+  const fs::path p = dir / "paper.yaml";
+  save_calibration(p, load_calibration(kPaperDevice), "paper-table-1");
+  const model::Calibration a = load_calibration(kPaperDevice), b = load_calibration(p);
+  EXPECT_EQ(a.camera.K(), b.camera.K());
+  EXPECT_EQ(a.T_eye_cam, b.T_eye_cam);
+  EXPECT_EQ(a.scale_factor, b.scale_factor);
+}
+
+TEST_F(CalibrationFile, SaveLeavesNoTemporaryFileBehind) {
+  const fs::path p = dir / "device.yaml";
+  save_calibration(p, valid(), "spaam");
+  save_calibration(p, valid(), "spaam-again");  // replacing an existing file
+  EXPECT_EQ(entries(dir), std::vector<std::string>{"device.yaml"});
+  EXPECT_THAT(read(p), HasSubstr("spaam-again"));
+}
+
+TEST_F(CalibrationFile, InvalidCalibrationIsRefusedBeforeTheOldFileIsTouched) {
+  const fs::path p = dir / "device.yaml";
+  save_calibration(p, valid(), "spaam");
+  const std::string before = read(p);
+
+  model::Calibration bad = valid();
+  bad.scale_factor = 0.0;
+  try {
+    save_calibration(p, bad, "spaam");
+    FAIL() << "an invalid calibration was saved";
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), StartsWith(p.string() + ": scale_factor: expected a number > 0"));
+  }
+  bad = valid();
+  bad.T_eye_cam(0, 0) = 2.0;
+  EXPECT_THROW(save_calibration(p, bad, "spaam"), Error);
+  bad = valid();
+  bad.camera.fx = -1.0;
+  EXPECT_THROW(save_calibration(p, bad, "spaam"), Error);
+  EXPECT_THROW(save_calibration(p, valid(), ""), Error);  // method is required
+
+  EXPECT_EQ(read(p), before);
+  EXPECT_EQ(entries(dir), std::vector<std::string>{"device.yaml"});
+}
+
+TEST_F(CalibrationFile, SaveIntoAMissingFolderNamesTheFile) {
+  const fs::path p = dir / "no-such-folder" / "device.yaml";
+  try {
+    save_calibration(p, valid(), "spaam");
+    FAIL() << "saved into a folder that does not exist";
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), StartsWith(p.string() + ": cannot create a temporary file"));
+  }
+}
+
+TEST_F(CalibrationFile, MissingFileIsNamed) {
+  const fs::path p = dir / "absent.yaml";
+  EXPECT_EQ(load_error(p), p.string() + ": cannot read: no such file");
+}
+
+TEST_F(CalibrationFile, EachMissingKeyIsNamed) {
+  for (const std::string key : {"schema_version", "method", "date", "camera_matrix",
+                                "distortion_coefficients", "image_width", "image_height",
+                                "T_eye_cam", "scale_factor", "display_width", "display_height"}) {
+    // Renaming the key at the start of its line removes it without disturbing the YAML.
+    const std::string msg = error_for(replace(paper_text, "\n" + key + ":", "\nx_" + key + ":"));
+    EXPECT_THAT(msg, StartsWith((dir / "bad.yaml").string() + ": " + key + ": missing key")) << msg;
+  }
+}
+
+TEST_F(CalibrationFile, CameraMatrixMustBeThreeByThreeWithPositiveFocalLengths) {
+  const fs::path bad = dir / "bad.yaml";
+  const std::string expected =
+      bad.string() + ": camera_matrix: expected a 3×3 matrix with fx, fy > 0";
+  EXPECT_THAT(error_for(replace(paper_text, "520.7812, -0.1944", "-520.7812, -0.1944")),
+              StartsWith(expected));
+  EXPECT_THAT(error_for(replace(paper_text, "0., 520.6107", "0., 0.")), StartsWith(expected));
+  // A 2×3 matrix.
+  std::string two_by_three =
+      replace(paper_text, "   rows: 3\n   cols: 3", "   rows: 2\n   cols: 3");
+  two_by_three = replace(two_by_three, ",\n           0., 0., 1. ]", " ]");
+  EXPECT_THAT(error_for(two_by_three), AllOf(StartsWith(expected), HasSubstr("got a 2×3 matrix")));
+  // Not a camera matrix shape (last row must be 0 0 1).
+  EXPECT_THAT(error_for(replace(paper_text, "0., 0., 1. ]", "0., 0., 2. ]")),
+              AllOf(StartsWith(expected), HasSubstr("0 0 1")));
+  // A number instead of a matrix.
+  EXPECT_THAT(error_for(replace(paper_text, "camera_matrix: !!opencv-matrix",
+                                "camera_matrix: 5\nunused: !!opencv-matrix")),
+              AllOf(StartsWith(expected), HasSubstr("got the integer 5")));
+  // Fewer data values than rows × cols.
+  EXPECT_THAT(error_for(replace(paper_text, "0., 0., 1. ]", "0., 0. ]")),
+              AllOf(StartsWith(expected), HasSubstr("8 data values")));
+}
+
+TEST_F(CalibrationFile, DistortionMustHaveFiveCoefficients) {
+  const std::string msg = error_for(replace(replace(paper_text, "   cols: 5", "   cols: 4"),
+                                            "0., 0., 0., 0., 0.", "0., 0., 0., 0."));
+  EXPECT_THAT(msg, StartsWith((dir / "bad.yaml").string() +
+                              ": distortion_coefficients: expected a 1×5 matrix"));
+}
+
+TEST_F(CalibrationFile, TEyeCamMustBeRigid) {
+  const std::string prefix =
+      (dir / "bad.yaml").string() + ": T_eye_cam: expected a rigid transform";
+  // Scaled rotation.
+  EXPECT_THAT(error_for(replace(paper_text, "1., 0., 0., -121.241", "1.1, 0., 0., -121.241")),
+              StartsWith(prefix));
+  // Reflection: orthonormal, det −1.
+  EXPECT_THAT(error_for(replace(paper_text, "1., 0., 0., -121.241", "-1., 0., 0., -121.241")),
+              AllOf(StartsWith(prefix), HasSubstr("det R = -1")));
+  // Last row not 0 0 0 1.
+  EXPECT_THAT(error_for(replace(paper_text, "0., 0., 0., 1. ]", "0., 0., 0.5, 1. ]")),
+              StartsWith(prefix));
+  // Wrong size.
+  EXPECT_THAT(error_for(replace(paper_text, "   rows: 4\n", "   rows: 3\n")),
+              StartsWith((dir / "bad.yaml").string() + ": T_eye_cam: expected a 4×4"));
+}
+
+TEST_F(CalibrationFile, ScaleFactorMustBePositive) {
+  const std::string prefix = (dir / "bad.yaml").string() + ": scale_factor: expected a number > 0";
+  EXPECT_THAT(error_for(replace(paper_text, "scale_factor: 4.71428", "scale_factor: 0")),
+              StartsWith(prefix));
+  EXPECT_THAT(error_for(replace(paper_text, "scale_factor: 4.71428", "scale_factor: -4.71428")),
+              AllOf(StartsWith(prefix), HasSubstr("-4.71428")));
+  EXPECT_THAT(error_for(replace(paper_text, "scale_factor: 4.71428", "scale_factor: \"big\"")),
+              AllOf(StartsWith(prefix), HasSubstr("got the string \"big\"")));
+}
+
+TEST_F(CalibrationFile, SizesMustBePositiveIntegers) {
+  const std::string bad = (dir / "bad.yaml").string();
+  EXPECT_THAT(error_for(replace(paper_text, "display_width: 430", "display_width: 0")),
+              StartsWith(bad + ": display_width: expected an integer > 0, got 0"));
+  EXPECT_THAT(error_for(replace(paper_text, "display_height: 240", "display_height: -240")),
+              StartsWith(bad + ": display_height: expected an integer > 0, got -240"));
+  EXPECT_THAT(error_for(replace(paper_text, "image_width: 640", "image_width: 640.5")),
+              StartsWith(bad + ": image_width: expected an integer > 0, got the number 640.5"));
+  EXPECT_THAT(error_for(replace(paper_text, "image_height: 480", "image_height: 0")),
+              StartsWith(bad + ": image_height: expected an integer > 0"));
+}
+
+TEST_F(CalibrationFile, UnknownSchemaVersionIsRefused) {
+  EXPECT_EQ(error_for(replace(paper_text, "schema_version: 1", "schema_version: 2")),
+            (dir / "bad.yaml").string() +
+                ": schema_version: unknown version 2 (this ostd reads version 1)");
+}
+
+TEST_F(CalibrationFile, UnparseableFilesAreNamedNotCrashed) {
+  const std::string bad = (dir / "bad.yaml").string();
+  EXPECT_EQ(error_for(""), bad + ": the file is empty (expected an OpenCV YAML calibration)");
+  EXPECT_EQ(error_for("this is not yaml at all {{{ ]]]\n"),
+            bad + ": expected an OpenCV YAML file, whose first line is %YAML:1.0");
+  EXPECT_EQ(error_for("{\"schema_version\": 1}"),
+            bad + ": expected an OpenCV YAML file, whose first line is %YAML:1.0");
+  EXPECT_EQ(error_for("%YAML:1.0\n---\ncamera_matrix: !!opencv-matrix\n   rows: [1\n"),
+            bad +
+                ": not a readable OpenCV YAML file (parse error at line 4: Missing , between "
+                "the elements)");
+  EXPECT_EQ(error_for(std::string("%YAML:1.0\n---\n\0\xff\xfe garbage\n", 25)),
+            bad + ": not a text file (expected an OpenCV YAML calibration)");
+  // A YAML syntax error inside a matrix of the real file.
+  EXPECT_THAT(
+      error_for(replace(paper_text, "data: [ 0., 0., 0., 0., 0. ]", "data: [ 0., 0.,, 0. ]")),
+      StartsWith(bad + ": not a readable OpenCV YAML file (parse error at line "));
+  // A YAML document whose top level is a list, not a mapping of keys.
+  EXPECT_EQ(error_for("%YAML:1.0\n---\n- 1\n- 2\n"),
+            bad + ": schema_version: missing key (expected an integer)");
+  // A matrix claiming a huge size must be refused by the size check, not allocated.
+  EXPECT_THAT(error_for(replace(paper_text, "   rows: 4\n   cols: 4",
+                                "   rows: 100000000\n   cols: 100000000")),
+              StartsWith(bad + ": T_eye_cam: expected a 4×4"));
+}
+
+TEST_F(CalibrationFile, EveryTruncationOfTheShippedFileIsRefusedOrLoadsNeverCrashes) {
+  // A file cut short at any byte (a failed copy over SSH): load must either throw an
+  // ostd::Error naming the file or, for a cut inside the last value's digits (which YAML
+  // cannot tell from a shorter number), load; it must never crash or throw anything else.
+  const fs::path p = dir / "truncated.yaml";
+  size_t loaded = 0;
+  for (size_t n = 0; n < paper_text.size(); ++n) {
+    write(p, paper_text.substr(0, n));
+    try {
+      load_calibration(p);
+      ++loaded;
+    } catch (const Error& e) {
+      EXPECT_THAT(e.what(), StartsWith(p.string() + ": ")) << "cut at byte " << n;
+    }
+  }
+  // Only cuts inside the trailing "display_height: 240\n" can still load ("24", "2", "240").
+  EXPECT_LE(loaded, 3u);
+}
+
+}  // namespace
+}  // namespace ostd::calibration
