@@ -1,0 +1,10 @@
+# Frame sources behind one interface (frame_source.hpp); open_source() picks one by URI.
+add_library(ostd_capture STATIC
+  open_source.cpp
+  v4l2_source.cpp
+  images_source.cpp
+  video_source.cpp
+  sim_scene.cpp
+  sim_source.cpp
+)
+target_link_libraries(ostd_capture PUBLIC ostd_common ostd_opencv Eigen3::Eigen)

@@ -33,6 +33,10 @@ class FrameSource {
   virtual uint64_t dropped() const { return 0; }
   // e.g. "v4l2:/dev/video0 640x480 YUYV 30 fps" — for the log and the status line.
   virtual std::string describe() const = 0;
+  // True when frames arrive at the device's own pace (v4l2:). A source that is not live
+  // (images:, video:, sim:) returns frames as fast as it is asked, and the frame loop
+  // paces it to camera.fps, so a test can also run it flat out.
+  virtual bool is_live() const { return false; }
 };
 
 // Opens the source named by a URI (see config::CameraConfig::source). `sim` and

@@ -1,0 +1,63 @@
+#pragma once
+// sim: — the simulated headset camera. It renders the marker along the paper's
+// section 5.4 experiment (an XY table moving the marker left and right at 400 mm) and
+// hands every frame out with the pose it was rendered with, so the tracking chain can be
+// measured against the truth. It never sleeps: the frame loop paces it (is_live false).
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core/mat.hpp>
+
+#include "daemon/capture/frame_source.hpp"
+#include "daemon/capture/sim_scene.hpp"
+#include "daemon/config/config.hpp"
+
+namespace ostd::capture {
+
+// Table positions of one sweep, in steps (negative = camera −x, left in the image):
+// 0, −1 … −steps, −(steps−1) … −1, 0, 1 … steps, steps−1 … 1, 0 — 4·steps + 1 positions.
+std::vector<int> xy_table_sweep(int steps);
+
+// The marker→camera transform (mm) with the table at `table_step`: rotation
+// diag(1, −1, −1)·Rx(tilt x)·Ry(tilt y)·Rz(tilt z), i.e. the marker facing the camera and
+// then turned about its own x, y, z axes; translation (center x + table_step·step_mm,
+// center y, distance_mm).
+Eigen::Matrix4d sim_marker_pose(const config::SimConfig& sim, int table_step);
+
+// Path semantics, frame n counted from 0 (F = frames_per_step, S = steps):
+//  xy-table: position xy_table_sweep(S)[n / F]. Without camera.loop the source ends after
+//            F·(4S + 1) frames; with it the sweep repeats with period 4S positions, so the
+//            zero position between sweeps is held F frames like every other.
+//  static:   position 0 always; also ends after F·(4S + 1) frames unless camera.loop, so
+//            both paths are finite by default as images: and video: are.
+class SimSource final : public FrameSource {
+ public:
+  // Throws ostd::Error naming the bad [sim] or [tracking] value.
+  SimSource(const config::CameraConfig& cam, const config::SimConfig& sim,
+            const config::TrackingConfig& tracking);
+
+  std::optional<Frame> next() override;
+  std::string describe() const override;
+
+  // The pose frame n is (or would be) rendered with; std::nullopt past a finite path.
+  std::optional<Eigen::Matrix4d> pose_at(uint64_t n) const;
+  const SimScene& scene() const { return scene_; }
+
+ private:
+  config::SimConfig sim_;
+  std::string dictionary_;
+  int marker_id_ = 0;
+  double marker_size_mm_ = 0;
+  bool loop_ = false;
+  std::vector<int> positions_;  // table step per path position
+  uint64_t frames_ = 0;         // frames produced so far
+  SimScene scene_;
+  // Reused between frames: the frame's own Mat is new each time because its consumer
+  // may keep it.
+  cv::Mat radiance_, blurred_, noise_;
+};
+
+}  // namespace ostd::capture
