@@ -1,0 +1,25 @@
+# The renderer and its display back-ends. It depends on nothing of the daemon but the
+# common error type, so the frame loop can own it without the renderer knowing capture.
+
+# The shaders live as .glsl files (readable, checkable with a GLSL validator) and are
+# compiled into the library as string constants, so the binary needs no data files.
+set(OSTD_OVERLAY_SHADERS
+  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/mesh.vert.glsl
+  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/mesh.frag.glsl)
+set(OSTD_OVERLAY_SHADERS_CPP ${CMAKE_CURRENT_BINARY_DIR}/shaders_embedded.cpp)
+add_custom_command(
+  OUTPUT ${OSTD_OVERLAY_SHADERS_CPP}
+  COMMAND ${CMAKE_COMMAND} -DOUTPUT=${OSTD_OVERLAY_SHADERS_CPP}
+          "-DINPUTS=${OSTD_OVERLAY_SHADERS}" -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_shaders.cmake
+  DEPENDS ${OSTD_OVERLAY_SHADERS} ${CMAKE_CURRENT_SOURCE_DIR}/embed_shaders.cmake
+  COMMENT "Embedding overlay shaders"
+  VERBATIM)
+
+add_library(ostd_overlay STATIC
+  offscreen_display.cpp
+  renderer.cpp
+  mesh_loader.cpp
+  ${OSTD_OVERLAY_SHADERS_CPP})
+target_link_libraries(ostd_overlay
+  PUBLIC Eigen3::Eigen ostd_opencv ostd_common
+  PRIVATE PkgConfig::EGL PkgConfig::GLESV2 assimp::assimp)

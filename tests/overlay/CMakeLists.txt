@@ -1,0 +1,16 @@
+# The renderer's tests: mesh loading, the projection convention, pixel-exact rendering
+# on the offscreen display, and the shipped example case.
+add_executable(test_overlay
+  overlay_test_support.cpp
+  test_mesh_loader.cpp
+  test_projection.cpp
+  test_render.cpp
+  test_example_case.cpp)
+target_link_libraries(test_overlay PRIVATE ostd_overlay tomlplusplus::tomlplusplus GTest::gtest_main)
+target_compile_definitions(test_overlay PRIVATE
+  OSTD_SOURCE_DIR="${OSTD_SOURCE_DIR}"
+  OSTD_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}"
+  OSTD_MAKE_EXAMPLE_CASE="$<TARGET_FILE:make_example_case>")
+# The reproducibility test runs the generator.
+add_dependencies(test_overlay make_example_case)
+gtest_discover_tests(test_overlay TEST_PREFIX "overlay." DISCOVERY_TIMEOUT 30)

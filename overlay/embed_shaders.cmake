@@ -1,0 +1,33 @@
+# Writes each shader in INPUTS into OUTPUT as a C++ raw string constant named after the
+# file: shaders/mesh.vert.glsl becomes ostd::overlay::shaders::kMeshVert. The declarations
+# are in overlay/shaders.hpp.
+set(content "// Generated from overlay/shaders/*.glsl by overlay/embed_shaders.cmake.\n")
+string(APPEND content "#include \"overlay/shaders.hpp\"\n\nnamespace ostd::overlay::shaders {\n")
+foreach(input IN LISTS INPUTS)
+  get_filename_component(file_name ${input} NAME)
+  string(REGEX REPLACE "\\.glsl$" "" stem ${file_name})
+  string(REPLACE "." "_" stem ${stem})
+  # mesh_vert -> MeshVert
+  string(REPLACE "_" ";" parts ${stem})
+  set(symbol "k")
+  foreach(part IN LISTS parts)
+    string(SUBSTRING ${part} 0 1 first)
+    string(TOUPPER ${first} first)
+    string(SUBSTRING ${part} 1 -1 rest)
+    string(APPEND symbol "${first}${rest}")
+  endforeach()
+  file(READ ${input} source)
+  string(FIND "${source}" ")glsl\"" clash)
+  if(NOT clash EQUAL -1)
+    message(FATAL_ERROR "${input} contains the raw string delimiter )glsl\"")
+  endif()
+  string(APPEND content "const char* const ${symbol} = R\"glsl(${source})glsl\";\n")
+endforeach()
+string(APPEND content "}  // namespace ostd::overlay::shaders\n")
+# Only touch the file when it changes, so an unrelated rebuild does not recompile it.
+if(EXISTS ${OUTPUT})
+  file(READ ${OUTPUT} old)
+endif()
+if(NOT "${old}" STREQUAL "${content}")
+  file(WRITE ${OUTPUT} "${content}")
+endif()
