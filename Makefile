@@ -5,7 +5,7 @@
 BUILD     ?= build
 BUILD_TYPE ?= RelWithDebInfo
 JOBS      ?= $(shell nproc)
-FRAMES    ?= 300
+FRAMES    ?=
 CONFIG    ?= config/ostd.toml
 PNG       ?= $(BUILD)/ostd-display.png
 OSTD      := $(BUILD)/bin/ostd
@@ -49,7 +49,7 @@ test: deps
 # line every second and leaves the microdisplay picture in $(PNG).
 run: deps
 	$(MAKE) --no-print-directory build
-	$(OSTD) run --config $(CONFIG) --frames $(FRAMES) --png $(PNG)
+	$(OSTD) run --config $(CONFIG) $(if $(FRAMES),--frames $(FRAMES)) --png $(PNG)
 	@echo "make run: the microdisplay picture is $(PNG)"
 
 bench: deps
@@ -60,7 +60,7 @@ lint: deps $(BUILD)/build.ninja
 	@files=$$(git ls-files '*.cpp' '*.hpp'); \
 	clang-format --dry-run --Werror $$files && \
 	clang-tidy -p $(BUILD) --quiet $$(git ls-files '*.cpp') && \
-	cppcheck --error-exitcode=1 --enable=warning,performance,portability --inline-suppr \
+	cppcheck --error-exitcode=1 --enable=warning,performance,portability --inline-suppr --library=googletest \
 	  --suppress=missingIncludeSystem --std=c++20 --language=c++ -q -I . $$files
 
 format:

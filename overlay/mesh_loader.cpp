@@ -6,6 +6,8 @@
 #include <assimp/Importer.hpp>
 
 #include <cmath>
+#include <fstream>
+#include <sstream>
 #include <string>
 
 #include <Eigen/Geometry>
@@ -74,10 +76,56 @@ void make_normals_unit(Mesh& mesh) {
   }
 }
 
+// Assimp 5.2's PLY reader spins for ever on a header line it does not know, so a PLY
+// header is checked here first: "ply", a format line, only the header keywords of the
+// PLY specification, and an end_header within the first 64 KiB.
+void check_ply_header(const std::filesystem::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) return;  // Assimp reports a file it cannot open
+  std::string head(64 * 1024, '\0');
+  in.read(head.data(), static_cast<std::streamsize>(head.size()));
+  head.resize(static_cast<std::size_t>(in.gcount()));
+  const bool named_ply = file.extension() == ".ply" || file.extension() == ".PLY";
+  if (head.rfind("ply", 0) != 0) {
+    if (named_ply) throw Error("mesh " + file.string() + ": not a PLY file (it does not start with \"ply\")");
+    return;
+  }
+  std::istringstream lines(head);
+  std::string line;
+  std::getline(lines, line);  // "ply"
+  bool has_format = false;
+  for (int number = 2; std::getline(lines, line); ++number) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    std::istringstream words(line);
+    std::string keyword;
+    words >> keyword;
+    if (keyword == "end_header") {
+      if (!has_format) throw Error("mesh " + file.string() + ": PLY header has no format line");
+      return;
+    }
+    if (keyword == "format") {
+      std::string kind;
+      words >> kind;
+      if (kind != "ascii" && kind != "binary_little_endian" && kind != "binary_big_endian") {
+        throw Error("mesh " + file.string() + ":" + std::to_string(number) +
+                    ": PLY format must be ascii, binary_little_endian or binary_big_endian");
+      }
+      has_format = true;
+    } else if (keyword != "comment" && keyword != "obj_info" && keyword != "element" &&
+               keyword != "property") {
+      throw Error("mesh " + file.string() + ":" + std::to_string(number) +
+                  ": not a PLY header line (expected format, comment, element, property or "
+                  "end_header): \"" + line.substr(0, 60) + "\"");
+    }
+  }
+  throw Error("mesh " + file.string() + ": PLY header has no end_header in its first 64 KiB");
+}
+
 }  // namespace
 
 Mesh load_mesh(const std::filesystem::path& file) {
   const std::string name = file.string();
+  check_ply_header(file);
   Assimp::Importer importer;
   // Drop points and lines: a surface renderer cannot draw them, and a file holding only
   // those then counts as having no triangles.

@@ -13,7 +13,8 @@
 int main(int argc, char** argv) {
   using ostd::app::default_config_path;
   CLI::App app{"ostd — optical see-through overlay for dental implant training"};
-  app.set_version_flag("--version", std::string("ostd ") + OSTD_VERSION);
+  // CLI11 prints the version string as it is, so it carries its own newline.
+  app.set_version_flag("--version", std::string("ostd ") + OSTD_VERSION + "\n");
   app.require_subcommand(1);
 
   ostd::app::RunArgs run;

@@ -25,6 +25,7 @@ Eigen::Matrix<double, 3, 4> display_matrix(const Intrinsics& K_c, const Eigen::M
 
 Eigen::Matrix<double, 3, 4> display_projection(const Calibration& calibration,
                                                const Eigen::Matrix4d& T_cam_marker) {
+  if (calibration.P_display_cam) return *calibration.P_display_cam * T_cam_marker;
   const Eigen::Matrix4d M = marker_to_eye(calibration.T_eye_cam, T_cam_marker);  // Eq. 9
   const Eigen::Matrix4d M_prime =
       rescale_depth(M, T_cam_marker(2, 3), calibration.scale_factor);  // Eq. 10

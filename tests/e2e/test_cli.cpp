@@ -87,7 +87,8 @@ TEST_F(Cli, CheckConfigReportsABrokenCalibrationAtTheLineThatNamesIt) {
 }
 
 TEST_F(Cli, RunOnTheSimulatedHeadsetTracksAndWritesThePicture) {
-  const fs::path config = write("ostd.toml", test_config("[camera]\nfps = 240\n"));
+  // loop: the XY-table sweep is 255 frames, so 300 also proves the path starts again.
+  const fs::path config = write("ostd.toml", test_config("[camera]\nfps = 240\nloop = true\n"));
   const fs::path png = dir_ / "display.png";
   const ProcessResult r =
       run_ostd({"run", "--config", config.string(), "--frames", "300", "--png", png.string()}, 300);

@@ -119,7 +119,27 @@ TEST_F(MeshFiles, GarbageFileIsAnErrorNamingIt) {
   const fs::path file = write("garbage.ply", "this is not a mesh\n\x01\x02\x03 at all\n");
   const std::string message = error_for(file);
   EXPECT_NE(message.find(file.string()), std::string::npos) << message;
-  EXPECT_NE(message.find("Assimp"), std::string::npos) << message;
+  EXPECT_NE(message.find("not a PLY file"), std::string::npos) << message;
+}
+
+TEST_F(MeshFiles, GarbageOfAnotherFormatIsAnAssimpErrorNamingIt) {
+  const fs::path file = write("garbage.obj", "\x01\x02\x03 not a mesh\n");
+  const std::string message = error_for(file);
+  EXPECT_NE(message.find(file.string()), std::string::npos) << message;
+}
+
+// Assimp 5.2 loops for ever on such a header; the loader must refuse it instead.
+TEST_F(MeshFiles, PlyHeaderWithAnUnknownLineIsRefusedAtThatLine) {
+  const fs::path file = write("bad_header.ply", "ply\nformat ascii 1.0\nthis is not a mesh\n");
+  const std::string message = error_for(file);
+  EXPECT_NE(message.find(file.string() + ":3: not a PLY header line"), std::string::npos)
+      << message;
+}
+
+TEST_F(MeshFiles, PlyHeaderWithoutEndIsRefused) {
+  const fs::path file = write("no_end.ply", "ply\nformat ascii 1.0\nelement vertex 3\n");
+  const std::string message = error_for(file);
+  EXPECT_NE(message.find("no end_header"), std::string::npos) << message;
 }
 
 TEST_F(MeshFiles, FileWithoutFacesIsAnErrorNamingIt) {

@@ -53,11 +53,14 @@ TEST(MarkerTracker, RecoversThePoseOfAPastedFrontalMarker) {
   const double z = k.fx * cfg.marker_size_mm / n;
   const double u_centre = x0 - 0.5 + n / 2.0;
   const double v_centre = y0 - 0.5 + n / 2.0;
-  // Sharp, noise-free edges: sub-pixel corners are good to a few hundredths of a pixel,
-  // i.e. well under 0.05 mm laterally and 0.5 mm in depth (z·δw/w with δw ≈ 0.05 px).
-  EXPECT_NEAR(r.T_cam_marker(0, 3), (u_centre - k.cx) * z / k.fx, 0.05);
-  EXPECT_NEAR(r.T_cam_marker(1, 3), (v_centre - k.cy) * z / k.fy, 0.05);
-  EXPECT_NEAR(r.T_cam_marker(2, 3), z, 0.5);
+  // Sharp, noise-free edges: sub-pixel corners are good to about 0.05 px (the detector's
+  // refinement pulls them slightly inwards), so the marker centre's direction is good
+  // to 0.05 px / f = 1e-4, and the depth to z·(2·0.05)/n ≈ 0.25 mm → 0.5 mm. The lateral
+  // position in mm inherits the depth's relative error, so it is checked as a direction.
+  const Eigen::Vector3d t = r.T_cam_marker.topRightCorner<3, 1>();
+  EXPECT_NEAR(t.x() / t.z(), (u_centre - k.cx) / k.fx, 1e-4);
+  EXPECT_NEAR(t.y() / t.z(), (v_centre - k.cy) / k.fy, 1e-4);
+  EXPECT_NEAR(t.z(), z, 0.5);
   // Square-on: marker x = camera x, marker y = camera -y, marker z = camera -z.
   Eigen::Matrix4d frontal = Eigen::Matrix4d::Identity();
   frontal.topLeftCorner<3, 3>() = Eigen::Vector3d(1, -1, -1).asDiagonal();
