@@ -87,7 +87,8 @@ void check_ply_header(const std::filesystem::path& file) {
   head.resize(static_cast<std::size_t>(in.gcount()));
   const bool named_ply = file.extension() == ".ply" || file.extension() == ".PLY";
   if (head.rfind("ply", 0) != 0) {
-    if (named_ply) throw Error("mesh " + file.string() + ": not a PLY file (it does not start with \"ply\")");
+    if (named_ply)
+      throw Error("mesh " + file.string() + ": not a PLY file (it does not start with \"ply\")");
     return;
   }
   std::istringstream lines(head);
@@ -115,7 +116,8 @@ void check_ply_header(const std::filesystem::path& file) {
                keyword != "property") {
       throw Error("mesh " + file.string() + ":" + std::to_string(number) +
                   ": not a PLY header line (expected format, comment, element, property or "
-                  "end_header): \"" + line.substr(0, 60) + "\"");
+                  "end_header): \"" +
+                  line.substr(0, 60) + "\"");
     }
   }
   throw Error("mesh " + file.string() + ": PLY header has no end_header in its first 64 KiB");

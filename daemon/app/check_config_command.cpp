@@ -37,8 +37,8 @@ int check_config_command(const std::filesystem::path& file) {
   try {
     (void)calibration::load_calibration(cfg.calibration_file);
   } catch (const Error& e) {
-    std::cout << file.string() << ':' << line_of_key(file, "calibration") << ": calibration: "
-              << e.what() << '\n';
+    std::cout << file.string() << ':' << line_of_key(file, "calibration")
+              << ": calibration: " << e.what() << '\n';
     ++problems;
   }
   config::Parsed<config::Case> c = config::parse_case_file(cfg.case_file);

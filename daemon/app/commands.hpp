@@ -9,8 +9,8 @@ namespace ostd::app {
 
 struct RunArgs {
   std::filesystem::path config;
-  std::optional<std::string> input;  // overrides camera.source
-  std::optional<int> frames;         // overrides run.frames
+  std::optional<std::string> input;          // overrides camera.source
+  std::optional<int> frames;                 // overrides run.frames
   std::optional<std::filesystem::path> png;  // overrides display.png
 };
 int run_command(const RunArgs& args);

@@ -28,11 +28,12 @@ int main(int argc, char** argv) {
   cmd_run->add_option("--input", run_input, "Frame source URI, overrides camera.source");
   cmd_run->add_option("--frames", run_frames, "Stop after N frames, overrides run.frames")
       ->check(CLI::NonNegativeNumber);
-  cmd_run->add_option("--png", run_png, "Write the microdisplay picture here, overrides display.png");
+  cmd_run->add_option("--png", run_png,
+                      "Write the microdisplay picture here, overrides display.png");
 
   std::string check_file;
-  CLI::App* cmd_check =
-      app.add_subcommand("check-config", "Check a configuration file; one FILE:LINE: line per problem");
+  CLI::App* cmd_check = app.add_subcommand(
+      "check-config", "Check a configuration file; one FILE:LINE: line per problem");
   cmd_check->add_option("FILE", check_file, "Configuration file")->required();
 
   ostd::app::TrackArgs track;

@@ -8,7 +8,8 @@ namespace ostd::app {
 
 std::unique_ptr<capture::FrameSource> open_camera(const config::Config& cfg,
                                                   const model::Calibration& calibration) {
-  if (cfg.camera.width != calibration.image_width || cfg.camera.height != calibration.image_height) {
+  if (cfg.camera.width != calibration.image_width ||
+      cfg.camera.height != calibration.image_height) {
     throw Error(cfg.file.string() + ": camera.width × camera.height is " +
                 std::to_string(cfg.camera.width) + "×" + std::to_string(cfg.camera.height) +
                 " but the calibration " + cfg.calibration_file.string() + " was made at " +

@@ -49,11 +49,13 @@ std::vector<overlay::SceneObject> load_scene(const config::Case& c) {
     } catch (const Error& e) {
       throw Error(c.file.string() + ": object \"" + object.name + "\": " + e.what());
     }
-    s.rgba = Eigen::Vector4f(static_cast<float>(object.rgba[0]), static_cast<float>(object.rgba[1]),
-                             static_cast<float>(object.rgba[2]), static_cast<float>(object.rgba[3]));
+    s.rgba =
+        Eigen::Vector4f(static_cast<float>(object.rgba[0]), static_cast<float>(object.rgba[1]),
+                        static_cast<float>(object.rgba[2]), static_cast<float>(object.rgba[3]));
     s.lit = object.lit;
     for (int r = 0; r < 4; ++r) {
-      for (int col = 0; col < 4; ++col) s.T_marker_object(r, col) = object.T_marker_object[r * 4 + col];
+      for (int col = 0; col < 4; ++col)
+        s.T_marker_object(r, col) = object.T_marker_object[r * 4 + col];
     }
     scene.push_back(std::move(s));
   }

@@ -10,10 +10,10 @@
 namespace ostd::config {
 
 struct CaseObject {
-  std::string name;               // "jaw", "nerve_canal", ...
-  std::filesystem::path mesh;     // PLY/OBJ/STL, millimetres, in the object's frame
+  std::string name;                           // "jaw", "nerve_canal", ...
+  std::filesystem::path mesh;                 // PLY/OBJ/STL, millimetres, in the object's frame
   std::array<double, 4> rgba = {1, 1, 1, 1};  // linear colour and opacity, 0..1
-  bool lit = true;                // false: flat colour, no shading
+  bool lit = true;                            // false: flat colour, no shading
   // T_marker_object: object coordinates → marker coordinates, row-major 4×4, millimetres.
   std::array<double, 16> T_marker_object = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
 };

@@ -14,9 +14,9 @@ namespace ostd::config {
 struct CameraConfig {
   // v4l2:/dev/videoN | images:DIR | video:FILE | sim:
   std::string source = "sim:";
-  int width = 640;    // pixels
-  int height = 480;   // pixels
-  double fps = 30.0;  // requested frame rate (v4l2), pacing of sim/images/video
+  int width = 640;                    // pixels
+  int height = 480;                   // pixels
+  double fps = 30.0;                  // requested frame rate (v4l2), pacing of sim/images/video
   std::string pixel_format = "YUYV";  // YUYV | MJPEG | GREY (v4l2 only)
   bool loop = false;                  // images:/video: start again at the end
 
@@ -37,7 +37,7 @@ struct TrackingConfig {
 struct DisplayConfig {
   std::string backend = "offscreen";  // offscreen (drm comes with the device back-end)
   std::filesystem::path png;          // offscreen: where to write the picture; empty = nowhere
-  int png_every = 0;       // write every Nth presented frame; 0 = only the last one, at exit
+  int png_every = 0;        // write every Nth presented frame; 0 = only the last one, at exit
   double brightness = 1.0;  // 0..1, scales the overlay's colours
 
   bool operator==(const DisplayConfig&) const = default;
@@ -49,17 +49,17 @@ struct SimConfig {
   // Truth intrinsics the frames are rendered with: fx, skew, cx, fy, cy (Table 1).
   std::array<double, 5> intrinsics = {520.7812, -0.1944, 330.9274, 520.6107, 237.5057};
   std::array<double, 5> distortion = {0, 0, 0, 0, 0};  // k1 k2 p1 p2 k3 (OpenCV order)
-  double noise_sigma = 2.0;  // Gaussian sensor noise, grey levels (0..255 scale)
+  double noise_sigma = 2.0;    // Gaussian sensor noise, grey levels (0..255 scale)
   double blur_sigma_px = 0.6;  // Gaussian defocus/motion blur, pixels; 0 = sharp
   double exposure = 1.0;       // gain on the scene's radiance; 1 = well exposed
   // "xy-table": the paper's experiment, the marker moved left and right in steps;
   // "static": the marker held still at the start position.
   std::string path = "xy-table";
-  double distance_mm = 400.0;  // marker to camera along the optical axis
-  std::array<double, 2> center_mm = {0.0, -100.0};  // table's zero position, camera x, y
-  double step_mm = 5.0;                             // one step of the XY table
-  int steps = 4;                                    // steps to each side of zero
-  int frames_per_step = 15;                         // frames held at each position
+  double distance_mm = 400.0;                        // marker to camera along the optical axis
+  std::array<double, 2> center_mm = {0.0, -100.0};   // table's zero position, camera x, y
+  double step_mm = 5.0;                              // one step of the XY table
+  int steps = 4;                                     // steps to each side of zero
+  int frames_per_step = 15;                          // frames held at each position
   std::array<double, 3> tilt_deg = {0.0, 0.0, 0.0};  // marker rotation about x, y, z
   unsigned seed = 1;                                 // noise generator seed
 

@@ -39,6 +39,13 @@ constexpr std::array<std::pair<const char*, cv::aruco::PREDEFINED_DICTIONARY_NAM
         {"DICT_APRILTAG_36h11", cv::aruco::DICT_APRILTAG_36h11},
     }};
 
+// SOLVEPNP_IPPE_SQUARE requires this order, which is also ArUco's corner order
+// (top-left, top-right, bottom-right, bottom-left; marker y up, z towards the camera).
+std::vector<cv::Point3d> square_corners(double side_mm) {
+  const double h = side_mm / 2.0;
+  return {{-h, h, 0}, {h, h, 0}, {h, -h, 0}, {-h, -h, 0}};
+}
+
 // A square found with sub-pixel corners reprojects within a fraction of a pixel; more
 // than this means the solver, not the corners, went wrong.
 constexpr double kMaxReprojectionPx = 1.0;
@@ -61,8 +68,8 @@ double MarkerTracker::reprojection_rms(const Eigen::Matrix4d& T_cam_marker,
   double sum_sq = 0.0;
   for (std::size_t i = 0; i < 4; ++i) {
     const cv::Point3d& p = object_points_[i];
-    const Eigen::Vector2d reprojected =
-        model::project(intrinsics_, distortion_model_, T_cam_marker, Eigen::Vector3d(p.x, p.y, p.z));
+    const Eigen::Vector2d reprojected = model::project(intrinsics_, distortion_model_, T_cam_marker,
+                                                       Eigen::Vector3d(p.x, p.y, p.z));
     const double dx = reprojected.x() - image_points[i].x;
     const double dy = reprojected.y() - image_points[i].y;
     sum_sq += dx * dx + dy * dy;
@@ -86,14 +93,11 @@ MarkerTracker::MarkerTracker(const config::TrackingConfig& tracking,
       parameters_(cv::aruco::DetectorParameters::create()),
       intrinsics_(intrinsics),
       distortion_model_(distortion),
-      distortion_(distortion.k1, distortion.k2, distortion.p1, distortion.p2, distortion.k3) {
+      distortion_(distortion.k1, distortion.k2, distortion.p1, distortion.p2, distortion.k3),
+      object_points_(square_corners(tracking.marker_size_mm)) {
   // Sub-pixel refinement on the corners' grey-level saddle: without it the pose
   // inherits whole-pixel corner error, which at 400 mm is about 0.8 mm per pixel.
   parameters_->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
-  const double h = tracking.marker_size_mm / 2.0;
-  // SOLVEPNP_IPPE_SQUARE requires this order, which is also ArUco's corner order
-  // (top-left, top-right, bottom-right, bottom-left; marker y up, z towards the camera).
-  object_points_ = {{-h, h, 0}, {h, h, 0}, {h, -h, 0}, {-h, -h, 0}};
 }
 
 TrackResult MarkerTracker::track(const cv::Mat& gray) {

@@ -47,14 +47,14 @@ class MarkerTracker {
   cv::Ptr<cv::aruco::DetectorParameters> parameters_;
   model::Intrinsics intrinsics_;
   model::Distortion distortion_model_;
-  cv::Matx<double, 1, 5> distortion_;  // the same coefficients, for OpenCV
+  cv::Matx<double, 1, 5> distortion_;       // the same coefficients, for OpenCV
   std::vector<cv::Point3d> object_points_;  // the corners in IPPE_SQUARE's order
   // Reused between frames so that the steady state does not allocate per frame.
   std::vector<std::vector<cv::Point2f>> corners_;
   std::vector<std::vector<cv::Point2f>> rejected_;
   std::vector<int> ids_;
   std::vector<cv::Point2d> distorted_ = std::vector<cv::Point2d>(4);  // normalised corners
-  std::vector<cv::Point2d> normalized_;                             // and undistorted
+  std::vector<cv::Point2d> normalized_;                               // and undistorted
   std::vector<cv::Mat> rvecs_;  // the two poses of the planar ambiguity
   std::vector<cv::Mat> tvecs_;
 };

@@ -15,7 +15,7 @@
 namespace ostd::capture {
 namespace {
 
-std::string open_error(const std::string& uri, config::CameraConfig cam = {}) {
+std::string open_error(const std::string& uri, const config::CameraConfig& cam = {}) {
   try {
     open_source(uri, cam, config::SimConfig{}, config::TrackingConfig{});
   } catch (const Error& e) {

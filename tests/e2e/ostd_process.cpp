@@ -39,22 +39,24 @@ void write_file(const std::filesystem::path& file, const std::string& text) {
 }
 
 std::filesystem::path make_temp_dir(const std::string& name) {
-  const std::filesystem::path dir = std::filesystem::path(OSTD_TEST_TMP) /
-                                    (name + "-" + std::to_string(::getpid()));
+  const std::filesystem::path dir =
+      std::filesystem::path(OSTD_TEST_TMP) / (name + "-" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   return dir;
 }
 
-std::filesystem::path source_config_dir() { return std::filesystem::path(OSTD_SOURCE_DIR) / "config"; }
+std::filesystem::path source_config_dir() {
+  return std::filesystem::path(OSTD_SOURCE_DIR) / "config";
+}
 
 ProcessResult run_ostd(const std::vector<std::string>& args, int timeout_s) {
   static int counter = 0;
   const std::filesystem::path dir = make_temp_dir("proc" + std::to_string(counter++));
   std::string command = "timeout " + std::to_string(timeout_s) + " " + shell_quote(OSTD_BINARY);
   for (const std::string& a : args) command += " " + shell_quote(a);
-  command += " >" + shell_quote((dir / "out").string()) + " 2>" + shell_quote((dir / "err").string()) +
-             " </dev/null";
+  command += " >" + shell_quote((dir / "out").string()) + " 2>" +
+             shell_quote((dir / "err").string()) + " </dev/null";
   const int raw = std::system(command.c_str());
   ProcessResult r;
   r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);

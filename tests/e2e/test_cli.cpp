@@ -25,7 +25,9 @@ std::string test_config(const std::string& extra = "") {
 
 class Cli : public ::testing::Test {
  protected:
-  void SetUp() override { dir_ = make_temp_dir(::testing::UnitTest::GetInstance()->current_test_info()->name()); }
+  void SetUp() override {
+    dir_ = make_temp_dir(::testing::UnitTest::GetInstance()->current_test_info()->name());
+  }
   void TearDown() override { fs::remove_all(dir_); }
   fs::path write(const std::string& name, const std::string& text) {
     write_file(dir_ / name, text);
@@ -54,10 +56,9 @@ TEST_F(Cli, ShippedConfigIsValid) {
 }
 
 TEST_F(Cli, CheckConfigReportsEveryProblemAsFileLine) {
-  const fs::path file = write("bad.toml", test_config(
-                                              "[camera]\n"
-                                              "width = 99999\n"
-                                              "colour = \"red\"\n"));
+  const fs::path file = write("bad.toml", test_config("[camera]\n"
+                                                      "width = 99999\n"
+                                                      "colour = \"red\"\n"));
   const ProcessResult r = run_ostd({"check-config", file.string()});
   EXPECT_EQ(r.status, 1);
   std::istringstream lines(r.out);
@@ -76,10 +77,9 @@ TEST_F(Cli, CheckConfigReportsEveryProblemAsFileLine) {
 
 TEST_F(Cli, CheckConfigReportsABrokenCalibrationAtTheLineThatNamesIt) {
   const fs::path calib = write("broken.yaml", "%YAML:1.0\ncamera_matrix: [1, 2\n");
-  const fs::path file = write("ostd.toml", "# a box\ncalibration = \"" + calib.string() +
-                                               "\"\ncase = \"" +
-                                               (source_config_dir() / "cases/example/case.toml").string() +
-                                               "\"\n");
+  const fs::path file =
+      write("ostd.toml", "# a box\ncalibration = \"" + calib.string() + "\"\ncase = \"" +
+                             (source_config_dir() / "cases/example/case.toml").string() + "\"\n");
   const ProcessResult r = run_ostd({"check-config", file.string()});
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.out.find(file.string() + ":2: calibration: " + calib.string()), std::string::npos)
@@ -94,11 +94,13 @@ TEST_F(Cli, RunOnTheSimulatedHeadsetTracksAndWritesThePicture) {
       run_ostd({"run", "--config", config.string(), "--frames", "300", "--png", png.string()}, 300);
   ASSERT_EQ(r.status, 0) << r.err;
   // At 240 fps pacing and a status line a second there is at least one status line.
-  EXPECT_TRUE(std::regex_search(r.err, std::regex("ostd: [0-9.]+ fps \\| tracking [0-9]+/[0-9]+ \\| "
-                                                  "latency p50 [0-9.]+ ms p99 [0-9.]+ ms")))
+  EXPECT_TRUE(
+      std::regex_search(r.err, std::regex("ostd: [0-9.]+ fps \\| tracking [0-9]+/[0-9]+ \\| "
+                                          "latency p50 [0-9.]+ ms p99 [0-9.]+ ms")))
       << r.err;
   std::smatch m;
-  ASSERT_TRUE(std::regex_search(r.err, m, std::regex("stopped after ([0-9]+) frames.*tracked ([0-9]+)")))
+  ASSERT_TRUE(
+      std::regex_search(r.err, m, std::regex("stopped after ([0-9]+) frames.*tracked ([0-9]+)")))
       << r.err;
   EXPECT_EQ(std::stoi(m[1]), 300);
   // The default sim path keeps the whole marker in view with mild noise: every frame tracks.
@@ -114,8 +116,8 @@ TEST_F(Cli, RunOnTheSimulatedHeadsetTracksAndWritesThePicture) {
 
 TEST_F(Cli, TrackPrintsOneJsonObjectPerFrameWithTheTruth) {
   const fs::path config = write("ostd.toml", test_config());
-  const ProcessResult r =
-      run_ostd({"track", "--config", config.string(), "--input", "sim:", "--frames", "20", "--json"});
+  const ProcessResult r = run_ostd(
+      {"track", "--config", config.string(), "--input", "sim:", "--frames", "20", "--json"});
   ASSERT_EQ(r.status, 0) << r.err;
   std::istringstream lines(r.out);
   std::string line;
@@ -155,19 +157,20 @@ TEST_F(Cli, CorruptConfigNamesFileAndLine) {
 
 TEST_F(Cli, MissingCameraDeviceIsAClearError) {
   const fs::path config = write("ostd.toml", test_config());
-  const ProcessResult r =
-      run_ostd({"run", "--config", config.string(), "--input", "v4l2:/dev/video99", "--frames", "1"});
+  const ProcessResult r = run_ostd(
+      {"run", "--config", config.string(), "--input", "v4l2:/dev/video99", "--frames", "1"});
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find("/dev/video99"), std::string::npos) << r.err;
 }
 
 TEST_F(Cli, UnreadableCaseMeshNamesTheMesh) {
   write("jaw.ply", "ply\nformat ascii 1.0\nthis is not a mesh\n");
-  const fs::path case_file = write("case.toml",
-                                   "name = \"broken\"\n[[object]]\nname = \"jaw\"\nmesh = \"jaw.ply\"\n");
-  const fs::path config = write(
-      "ostd.toml", "calibration = \"" + (source_config_dir() / "calibration/paper-device.yaml").string() +
-                       "\"\ncase = \"" + case_file.string() + "\"\n");
+  const fs::path case_file =
+      write("case.toml", "name = \"broken\"\n[[object]]\nname = \"jaw\"\nmesh = \"jaw.ply\"\n");
+  const fs::path config =
+      write("ostd.toml", "calibration = \"" +
+                             (source_config_dir() / "calibration/paper-device.yaml").string() +
+                             "\"\ncase = \"" + case_file.string() + "\"\n");
   const ProcessResult r = run_ostd({"run", "--config", config.string(), "--frames", "1"});
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find((dir_ / "jaw.ply").string()), std::string::npos) << r.err;

@@ -22,7 +22,8 @@ std::string cube_ply(double a) {
   std::ostringstream s;
   s << "ply\nformat ascii 1.0\nelement vertex 8\nproperty float x\nproperty float y\n"
        "property float z\nelement face 12\nproperty list uchar int vertex_indices\nend_header\n";
-  for (int i = 0; i < 8; ++i) s << ((i & 1) ? h : -h) << ' ' << ((i & 2) ? h : -h) << ' ' << ((i & 4) ? h : -h) << '\n';
+  for (int i = 0; i < 8; ++i)
+    s << ((i & 1) ? h : -h) << ' ' << ((i & 2) ? h : -h) << ' ' << ((i & 4) ? h : -h) << '\n';
   const int faces[12][3] = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
                             {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
   for (const auto& f : faces) s << "3 " << f[0] << ' ' << f[1] << ' ' << f[2] << '\n';
@@ -38,16 +39,18 @@ TEST(RenderCli, CaseFiducialsLandWhereEq11ProjectsThem) {
   const fs::path dir = make_temp_dir("render-cli");
   // Large enough to cover several display pixels at the paper's scaled depth (≈1886 mm).
   write_file(dir / "cube.ply", cube_ply(16.0));
-  const std::vector<Fiducial> fiducials = {
-      {{0, 0, 0}, {255, 0, 0}}, {{60, 0, 0}, {0, 255, 0}}, {{0, 50, 0}, {0, 0, 255}},
-      {{-50, -40, 20}, {255, 255, 0}}};
+  const std::vector<Fiducial> fiducials = {{{0, 0, 0}, {255, 0, 0}},
+                                           {{60, 0, 0}, {0, 255, 0}},
+                                           {{0, 50, 0}, {0, 0, 255}},
+                                           {{-50, -40, 20}, {255, 255, 0}}};
   std::ostringstream c;
   c << "name = \"fiducials\"\n";
   for (std::size_t i = 0; i < fiducials.size(); ++i) {
     const Fiducial& f = fiducials[i];
     c << "[[object]]\nname = \"f" << i << "\"\nmesh = \"cube.ply\"\nlit = false\ncolor = ["
       << f.rgb[0] / 255.0 << ", " << f.rgb[1] / 255.0 << ", " << f.rgb[2] / 255.0 << ", 1.0]\n"
-      << "position_mm = [" << f.position_mm[0] << ", " << f.position_mm[1] << ", " << f.position_mm[2] << "]\n";
+      << "position_mm = [" << f.position_mm[0] << ", " << f.position_mm[1] << ", "
+      << f.position_mm[2] << "]\n";
   }
   write_file(dir / "case.toml", c.str());
   const fs::path calibration = source_config_dir() / "calibration/paper-device.yaml";
@@ -66,8 +69,9 @@ TEST(RenderCli, CaseFiducialsLandWhereEq11ProjectsThem) {
   pose << "]}";
   write_file(dir / "pose.json", pose.str());
 
-  const ProcessResult r = run_ostd({"render", "--config", (dir / "ostd.toml").string(), "--pose",
-                                    (dir / "pose.json").string(), "--out", (dir / "out.png").string()});
+  const ProcessResult r =
+      run_ostd({"render", "--config", (dir / "ostd.toml").string(), "--pose",
+                (dir / "pose.json").string(), "--out", (dir / "out.png").string()});
   ASSERT_EQ(r.status, 0) << r.err;
   const cv::Mat picture = cv::imread((dir / "out.png").string(), cv::IMREAD_COLOR);
   ASSERT_FALSE(picture.empty());
@@ -87,7 +91,8 @@ TEST(RenderCli, CaseFiducialsLandWhereEq11ProjectsThem) {
     const cv::Scalar bgr(f.rgb[2], f.rgb[1], f.rgb[0]);
     cv::inRange(picture, bgr, bgr, mask);
     const cv::Moments m = cv::moments(mask, true);
-    ASSERT_GT(m.m00, 4.0) << "fiducial at " << f.position_mm[0] << "," << f.position_mm[1] << " not drawn";
+    ASSERT_GT(m.m00, 4.0) << "fiducial at " << f.position_mm[0] << "," << f.position_mm[1]
+                          << " not drawn";
     const Eigen::Vector2d expected = model::project_to_display(
         cal, T, Eigen::Vector3d(f.position_mm[0], f.position_mm[1], f.position_mm[2]));
     EXPECT_NEAR(m.m10 / m.m00, expected.x(), 1.0);

@@ -42,7 +42,8 @@ TEST(MarkerTracker, RecoversThePoseOfAPastedFrontalMarker) {
   const int y0 = 120;
   cv::Mat image(480, 640, CV_8UC1, cv::Scalar(255));
   cv::Mat marker;
-  cv::aruco::drawMarker(cv::aruco::getPredefinedDictionary(cv::aruco::DICT_4X4_50), 0, n, marker, 1);
+  cv::aruco::drawMarker(cv::aruco::getPredefinedDictionary(cv::aruco::DICT_4X4_50), 0, n, marker,
+                        1);
   marker.copyTo(image(cv::Rect(x0, y0, n, n)));
 
   config::TrackingConfig cfg;  // DICT_4X4_50, id 0, 50 mm
@@ -79,7 +80,8 @@ TEST(MarkerTracker, AFrameWithoutTheMarkerIsNotDetected) {
 TEST(MarkerTracker, AMarkerNotOfTheCaseCarriesNoPose) {
   cv::Mat image(480, 640, CV_8UC1, cv::Scalar(255));
   cv::Mat marker;
-  cv::aruco::drawMarker(cv::aruco::getPredefinedDictionary(cv::aruco::DICT_4X4_50), 7, 120, marker, 1);
+  cv::aruco::drawMarker(cv::aruco::getPredefinedDictionary(cv::aruco::DICT_4X4_50), 7, 120, marker,
+                        1);
   marker.copyTo(image(cv::Rect(200, 150, 120, 120)));
   MarkerTracker tracker(config::TrackingConfig{}, table1(), model::Distortion{});
   const TrackResult r = tracker.track(image);
@@ -113,7 +115,8 @@ TEST(MarkerTracker, PoseOnTheSimulatedXyTableIsWithinBounds) {
   config::CameraConfig camera;
   config::SimConfig sim;
   config::TrackingConfig tracking;
-  std::unique_ptr<capture::FrameSource> source = capture::open_source("sim:", camera, sim, tracking);
+  std::unique_ptr<capture::FrameSource> source =
+      capture::open_source("sim:", camera, sim, tracking);
   MarkerTracker tracker(tracking, table1(), model::Distortion{});
   int frames = 0;
   double worst_lateral = 0;
