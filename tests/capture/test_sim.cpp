@@ -2,7 +2,6 @@
 // so these tests check it against OpenCV itself: ArUco must find the marker, and the
 // corners it finds must sit where cv::projectPoints puts the truth pose's corners.
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <vector>
@@ -410,26 +409,16 @@ TEST(SimSource, RejectsBadSettingsNamingThem) {
   EXPECT_NE(message(sim, tracking).find("frames_per_step"), std::string::npos);
 }
 
-// The frame loop runs at 30 fps with detection and rendering after capture, so the
-// simulation's share must stay small. The bound is loose enough for a loaded CI machine
-// and still catches a renderer that supersamples every pixel.
-TEST(SimSource, DefaultFrameRendersQuickly) {
+// Supersampling every pixel would make the simulator too slow for the 30 fps frame
+// loop; only pixels on an edge need it. Counted, not timed: tests never depend on
+// timing (its speed is in `make bench`, BM_SimCapture640x480).
+TEST(SimSource, OnlyEdgePixelsAreSupersampled) {
   config::CameraConfig cam;
   config::SimConfig sim;
-  sim.distortion = {-0.2, 0.05, 0.001, 0.001, 0.0};  // the slower, Newton-refined path
+  sim.distortion = {-0.2, 0.05, 0.001, 0.001, 0.0};  // the Newton-refined path
   SimSource src(cam, sim, config::TrackingConfig{});
-  ASSERT_TRUE(src.next());  // first frame outside the timing
-  constexpr int kFrames = 40;
-  const auto t0 = std::chrono::steady_clock::now();
-  for (int i = 0; i < kFrames; ++i) ASSERT_TRUE(src.next());
-  const double ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() /
-      kFrames;
-  std::printf(
-      "sim 640x480 with noise, blur and distortion: %.2f ms per frame, %d pixels "
-      "supersampled\n",
-      ms, src.scene().supersampled_pixels());
-  EXPECT_LT(ms, 40.0);
+  ASSERT_TRUE(src.next());
+  EXPECT_GT(src.scene().supersampled_pixels(), 0);
   EXPECT_LT(src.scene().supersampled_pixels(), 640 * 480 / 20);
 }
 

@@ -12,7 +12,6 @@
 #include <limits>
 #include <string>
 
-#include "daemon/common/clock.hpp"
 #include "overlay/display.hpp"
 #include "overlay/renderer.hpp"
 #include "tests/overlay/overlay_test_support.hpp"
@@ -127,18 +126,12 @@ TEST(ExampleCase, RendersWithTheYellowNerveCanalInSight) {
   const auto display = open_offscreen_display(test::kWidth, test::kHeight);
   Renderer renderer(*display, objects);
 
-  constexpr int kFrames = 30;
-  renderer.draw({P, TrackingState::kTracking, 1.0});  // first frame compiles shaders lazily
+  // Drawn twice: the second frame must not depend on state left by the first. Its
+  // speed is measured in `make bench` (BM_RenderExampleCase430x240), not here.
+  renderer.draw({P, TrackingState::kTracking, 1.0});
   display->present();
-  const int64_t start = monotonic_us();
-  for (int i = 0; i < kFrames; ++i) {
-    renderer.draw({P, TrackingState::kTracking, 1.0});
-    display->present();
-  }
-  const double ms_per_frame = (monotonic_us() - start) / 1000.0 / kFrames;
-  RecordProperty("render_ms_per_frame", std::to_string(ms_per_frame));
-  std::printf("example case: %.2f ms per frame at %dx%d on %s\n", ms_per_frame, test::kWidth,
-              test::kHeight, display->describe().c_str());
+  renderer.draw({P, TrackingState::kTracking, 1.0});
+  display->present();
 
   const cv::Mat picture = display->read_pixels();
   std::printf("example case picture: %s\n", test::write_png(picture, "example_case.png").c_str());
@@ -170,7 +163,6 @@ TEST(ExampleCase, RendersWithTheYellowNerveCanalInSight) {
   const int drawn = test::lit_pixels(picture);
   EXPECT_GT(drawn, picture.total() / 20);
   EXPECT_LT(drawn, picture.total() / 2);
-  EXPECT_LT(ms_per_frame, 100.0);
 }
 
 }  // namespace
