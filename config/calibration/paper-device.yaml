@@ -7,9 +7,13 @@
 # off-diagonal rotation entries of about 1e-17 (-8.6736e-019, 2.6020e-018, -1.1652e-017,
 # 1.1926e-017); they are written here as exactly 0, i.e. R = I, as the paper's text does.
 # `date` is when these values were transcribed from the paper, not when it was measured.
+# The paper names its camera and display models, not a unit or a device path, so the ids
+# are the models'. It reports no residuals for its calibration.
 schema_version: 1
 method: "paper-table-1"
 date: "2026-12-14"
+camera_id: "logitech-c905"
+display_id: "kopin-lcos-430x240"
 camera_matrix: !!opencv-matrix
    rows: 3
    cols: 3

@@ -3,12 +3,16 @@
 #include <array>
 #include <chrono>
 #include <cstdio>
+#include <memory>
+#include <optional>
 #include <system_error>
 #include <thread>
+#include <utility>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "daemon/app/calibration_watcher.hpp"
 #include "daemon/app/latency_stats.hpp"
 #include "daemon/common/clock.hpp"
 #include "daemon/common/error.hpp"
@@ -43,7 +47,9 @@ class LatencyHistogram {
   uint64_t count_ = 0;
 };
 
-double ms(int64_t us) { return static_cast<double>(us) / 1000.0; }
+double ms(int64_t us) {
+  return static_cast<double>(us) / 1000.0;
+}
 
 void print_status(std::ostream& out, double interval_s, uint64_t frames, uint64_t tracked,
                   uint64_t dropped, Stages& stages) {
@@ -66,23 +72,29 @@ void write_png_atomically(const std::filesystem::path& file, const cv::Mat& rgba
   cv::Mat bgra;
   cv::cvtColor(rgba, bgra, cv::COLOR_RGBA2BGRA);
   // imwrite picks the encoder by extension, so the temporary name ends in .png too.
-  const std::filesystem::path tmp = file.parent_path() / ("." + file.filename().string() + ".tmp.png");
+  const std::filesystem::path tmp =
+      file.parent_path() / ("." + file.filename().string() + ".tmp.png");
   bool written = false;
   try {
     written = cv::imwrite(tmp.string(), bgra);
   } catch (const cv::Exception& e) {
     throw Error(file.string() + ": cannot write PNG: " + e.what());
   }
-  if (!written) throw Error(file.string() + ": cannot write PNG (is the folder there and writable?)");
+  if (!written)
+    throw Error(file.string() + ": cannot write PNG (is the folder there and writable?)");
   std::error_code ec;
   std::filesystem::rename(tmp, file, ec);
   if (ec) throw Error(file.string() + ": cannot write PNG: " + ec.message());
 }
 
-LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker& tracker,
-                           const model::Calibration& calibration, overlay::Display& display,
+LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker& initial_tracker,
+                           const model::Calibration& initial_calibration, overlay::Display& display,
                            overlay::Renderer& renderer, const LoopOptions& options,
                            const std::atomic<bool>& stop) {
+  model::Calibration calibration = initial_calibration;
+  tracking::MarkerTracker* tracker = &initial_tracker;
+  std::unique_ptr<tracking::MarkerTracker> reloaded_tracker;
+
   LoopSummary summary;
   Stages stages;
   auto histogram = std::make_unique<LatencyHistogram>();
@@ -101,8 +113,27 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     if (options.frames > 0 && summary.frames >= static_cast<uint64_t>(options.frames)) break;
     if (paced) {
       const int64_t now = monotonic_us();
-      if (now < t_next_frame) std::this_thread::sleep_for(std::chrono::microseconds(t_next_frame - now));
+      if (now < t_next_frame) {
+        std::this_thread::sleep_for(std::chrono::microseconds(t_next_frame - now));
+      } else if (now - t_next_frame > period_us) {
+        // Behind by more than a frame: start the schedule again from now instead of
+        // handing out a burst of frames to catch up, as a camera would not either.
+        t_next_frame = now;
+      }
       t_next_frame += period_us;
+    }
+
+    // Before the capture, so that the rare frame that loads a new file does not count the
+    // load in its latency.
+    if (options.calibration_reloader != nullptr) {
+      if (std::optional<CalibrationUpdate> update =
+              options.calibration_reloader->poll(calibration)) {
+        calibration = std::move(update->calibration);
+        if (update->tracker) {
+          reloaded_tracker = std::move(update->tracker);
+          tracker = reloaded_tracker.get();
+        }
+      }
     }
 
     const int64_t t_wait = monotonic_us();
@@ -110,7 +141,7 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     if (!frame) break;  // a finite source is done
     stages.wait.add(monotonic_us() - t_wait);
 
-    const tracking::TrackResult tracked = tracker.track(frame->gray);
+    const tracking::TrackResult tracked = tracker->track(frame->gray);
     stages.detect.add(tracked.detect_us);
     stages.pose.add(tracked.pose_us);
 

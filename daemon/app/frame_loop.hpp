@@ -15,6 +15,8 @@
 
 namespace ostd::app {
 
+class CalibrationReloader;
+
 struct LoopOptions {
   int frames = 0;                  // stop after this many frames; 0 = until stopped
   double status_interval_s = 1.0;  // period of the status line
@@ -25,6 +27,10 @@ struct LoopOptions {
   int png_every = 0;          // 0: only the last frame, at the end
   double brightness = 1.0;
   std::ostream* status = nullptr;  // status lines go here (stderr in the daemon)
+  // When set, asked once per frame, before the capture, whether the calibration file
+  // changed; a new calibration is drawn with from that frame on (and a new tracker is
+  // used when its intrinsics changed). The loop never stops for a refused file.
+  CalibrationReloader* calibration_reloader = nullptr;
 };
 
 struct LoopSummary {
@@ -36,6 +42,8 @@ struct LoopSummary {
   double seconds = 0.0;
 };
 
+// `tracker` and `calibration` are the ones to start with; a reload replaces the loop's own
+// copies, never the caller's objects.
 LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker& tracker,
                            const model::Calibration& calibration, overlay::Display& display,
                            overlay::Renderer& renderer, const LoopOptions& options,

@@ -3,6 +3,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "daemon/app/calibration_watcher.hpp"
 #include "daemon/app/commands.hpp"
 #include "daemon/app/frame_loop.hpp"
 #include "daemon/app/output_devices.hpp"
@@ -14,7 +15,9 @@ namespace {
 
 std::atomic<bool> g_stop{false};
 
-extern "C" void on_stop_signal(int /*signal*/) { g_stop.store(true); }
+extern "C" void on_stop_signal(int /*signal*/) {
+  g_stop.store(true);
+}
 
 // SIGTERM is how systemd stops the service; the loop finishes its frame, writes the
 // last picture and exits 0, so a stop is never logged as a failure.
@@ -36,6 +39,10 @@ int run_command(const RunArgs& args) {
     if (args.frames) cfg.run.frames = *args.frames;
     if (args.png) cfg.display.png = *args.png;
 
+    // Right after the load, so that a calibration replaced while the camera and the
+    // display open is noticed (its first poll compares the file with what was loaded).
+    CalibrationReloader reloader(cfg.calibration_file, cfg.tracking, std::cerr);
+
     std::unique_ptr<capture::FrameSource> source = open_camera(cfg, session.calibration);
     tracking::MarkerTracker tracker(cfg.tracking, session.calibration.camera,
                                     session.calibration.distortion);
@@ -55,6 +62,7 @@ int run_command(const RunArgs& args) {
     options.png_every = cfg.display.png_every;
     options.brightness = cfg.display.brightness;
     options.status = &std::cerr;
+    options.calibration_reloader = &reloader;
 
     install_stop_handlers();
     const LoopSummary s =
@@ -62,8 +70,8 @@ int run_command(const RunArgs& args) {
 
     const double tracked_pct =
         s.frames > 0 ? 100.0 * static_cast<double>(s.tracked) / static_cast<double>(s.frames) : 0.0;
-    std::cerr << "ostd: stopped after " << s.frames << " frames in " << s.seconds
-              << " s | tracked " << s.tracked << " (" << tracked_pct << " %) | latency p50 "
+    std::cerr << "ostd: stopped after " << s.frames << " frames in " << s.seconds << " s | tracked "
+              << s.tracked << " (" << tracked_pct << " %) | latency p50 "
               << static_cast<double>(s.latency_p50_us) / 1000.0 << " ms p99 "
               << static_cast<double>(s.latency_p99_us) / 1000.0 << " ms | dropped " << s.dropped;
     if (!cfg.display.png.empty()) std::cerr << " | picture " << cfg.display.png.string();

@@ -1,8 +1,10 @@
 #include "daemon/app/session.hpp"
 
+#include <iostream>
 #include <sstream>
 
 #include "daemon/calibration/calibration_file.hpp"
+#include "daemon/calibration/calibration_store.hpp"
 #include "daemon/common/error.hpp"
 #include "daemon/config/config_parser.hpp"
 #include "overlay/mesh.hpp"
@@ -62,10 +64,26 @@ std::vector<overlay::SceneObject> load_scene(const config::Case& c) {
   return scene;
 }
 
+model::Calibration load_calibration_or_last_good(const std::filesystem::path& file) {
+  try {
+    return calibration::load_calibration(file);
+  } catch (const Error& refused) {
+    // The box must keep working: with its current calibration refused (a half-copied
+    // push, a typo), the newest good one of the store is used and the journal says so.
+    const calibration::StoreListing listing = calibration::CalibrationStore(file).list();
+    if (listing.history.empty()) throw;
+    const calibration::StoreEntry& last_good = listing.history.front();
+    std::cerr << "ostd: calibration refused: " << refused.what() << "; using "
+              << last_good.file.string() << " (method " << last_good.record.method << ", date "
+              << last_good.record.date << ") from the calibration store" << std::endl;
+    return last_good.record.calibration;
+  }
+}
+
 Session load_session(const std::filesystem::path& config_file) {
   Session session;
   session.config = load_config(config_file);
-  session.calibration = calibration::load_calibration(session.config.calibration_file);
+  session.calibration = load_calibration_or_last_good(session.config.calibration_file);
   session.case_description = load_case(session.config.case_file);
   session.scene = load_scene(session.case_description);
   return session;

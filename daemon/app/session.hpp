@@ -22,6 +22,11 @@ config::Case load_case(const std::filesystem::path& file);
 // The case's objects with their meshes loaded, ready for the renderer.
 std::vector<overlay::SceneObject> load_scene(const config::Case& c);
 
+// The calibration in `file`; when that file is refused, the newest readable one of its
+// store's history (see daemon/calibration/calibration_store.hpp), logged on stderr.
+// Throws ostd::Error when neither can be had.
+model::Calibration load_calibration_or_last_good(const std::filesystem::path& file);
+
 struct Session {
   config::Config config;
   model::Calibration calibration;

@@ -13,6 +13,7 @@
 #include <string_view>
 #include <vector>
 
+#include <Eigen/SVD>
 #include <opencv2/core.hpp>
 
 #include "daemon/common/error.hpp"
@@ -27,6 +28,11 @@ namespace {
 // A calibration is a few hundred bytes; anything this large is the wrong file, and
 // refusing it keeps a mistaken path (a log, an image) from being read into memory.
 constexpr std::uintmax_t kMaxFileBytes = 1 << 20;
+
+// Singular values below this fraction of the largest count as zero when checking the
+// rank of display_projection: far above double rounding, far below any usable projection
+// (whose smallest singular value is about 1e-5 of its largest for the paper's device).
+constexpr double kRankTolerance = 1e-12;
 
 std::string format_number(double v) {
   std::ostringstream out;
@@ -52,6 +58,12 @@ class Reader {
 
   [[noreturn]] void fail(std::string_view key, const std::string& what) const {
     throw Error(where_ + ": " + std::string(key) + ": " + what);
+  }
+
+  bool has(const char* key) const {
+    if (!root_.isMap()) return false;
+    const cv::FileNode n = root_[key];
+    return !n.empty() && !n.isNone();
   }
 
   cv::FileNode node(const char* key, const std::string& expected) const {
@@ -85,6 +97,33 @@ class Reader {
     const cv::FileNode n = node(key, expected);
     if (!n.isString()) fail(key, "expected " + expected + ", got " + describe(n));
     return static_cast<std::string>(n);
+  }
+
+  // An optional string key: `fallback` when the key is absent, never an empty string.
+  std::string identifier(const char* key, const std::string& fallback) const {
+    if (!has(key)) return fallback;
+    const std::string expected = "a non-empty string (or no " + std::string(key) + " key at all)";
+    const cv::FileNode n = root_[key];
+    if (!n.isString()) fail(key, "expected " + expected + ", got " + describe(n));
+    std::string value = static_cast<std::string>(n);
+    if (value.empty()) fail(key, "expected " + expected + ", got an empty string");
+    return value;
+  }
+
+  // residuals: a mapping of the solver's residuals, of which ostd reads rms_px. Other
+  // keys a solver adds (rms_mm, per-view errors) are for people and are left alone.
+  std::optional<double> rms_px() const {
+    if (!has("residuals")) return std::nullopt;
+    const cv::FileNode n = root_["residuals"];
+    if (!n.isMap()) {
+      fail("residuals", "expected a mapping such as {rms_px: 0.4}, got " + describe(n));
+    }
+    const cv::FileNode rms = n["rms_px"];
+    if (rms.empty() || rms.isNone()) return std::nullopt;
+    if (!rms.isInt() && !rms.isReal()) {
+      fail("residuals.rms_px", "expected a number >= 0, got " + describe(rms));
+    }
+    return static_cast<double>(rms);
   }
 
   // An !!opencv-matrix of exactly rows×cols (or cols×rows when `either_way`) single-channel
@@ -165,6 +204,36 @@ void validate(const std::string& where, const model::Calibration& c) {
   }
   positive("display_width", c.display_width);
   positive("display_height", c.display_height);
+  if (c.P_display_cam) {
+    const Eigen::Matrix<double, 3, 4>& P = *c.P_display_cam;
+    const std::string expected = "a 3×4 matrix of rank 3 (display pixels ← tracking-camera mm)";
+    if (!P.allFinite()) fail("display_projection", "expected " + expected + " of finite numbers");
+    // A rank-deficient P maps whole lines of space to one pixel: a DLT on degenerate
+    // alignments gives one, and drawing with it would collapse the overlay.
+    const Eigen::Vector3d sigma = Eigen::JacobiSVD<Eigen::Matrix<double, 3, 4>>(P).singularValues();
+    int rank = 0;
+    for (int i = 0; i < 3; ++i) rank += sigma(i) > kRankTolerance * sigma(0) ? 1 : 0;
+    if (rank < 3) {
+      fail("display_projection", "expected " + expected + ", got rank " + std::to_string(rank));
+    }
+  }
+}
+
+// The rules for what the file says besides the model.
+void validate_record(const std::string& where, const CalibrationRecord& r) {
+  validate(where, r.calibration);
+  const auto fail = [&](std::string_view key, const std::string& what) {
+    throw Error(where + ": " + std::string(key) + ": " + what);
+  };
+  if (r.method.empty()) fail("method", "expected a non-empty string");
+  if (r.camera_id.empty())
+    fail("camera_id", "expected a non-empty string (\"unknown\" if not known)");
+  if (r.display_id.empty()) {
+    fail("display_id", "expected a non-empty string (\"unknown\" if not known)");
+  }
+  if (r.rms_px && !(std::isfinite(*r.rms_px) && *r.rms_px >= 0.0)) {
+    fail("residuals.rms_px", "expected a number >= 0, got " + format_number(*r.rms_px));
+  }
 }
 
 // What OpenCV's exception says, in words for the message. Its YAML parser puts the
@@ -182,7 +251,7 @@ std::string opencv_reason(const cv::Exception& e) {
 }
 
 // Parses and checks one calibration document held in memory.
-model::Calibration parse(const std::string& where, const std::string& text) {
+CalibrationRecord parse(const std::string& where, const std::string& text) {
   // Caught here rather than by OpenCV, whose messages for these cases (an assertion on
   // its buffer, "unsupported format") do not tell the reader what is wrong with the file.
   if (text.empty())
@@ -193,7 +262,8 @@ model::Calibration parse(const std::string& where, const std::string& text) {
   if (text.rfind("%YAML", 0) != 0) {
     throw Error(where + ": expected an OpenCV YAML file, whose first line is %YAML:1.0");
   }
-  model::Calibration c;
+  CalibrationRecord record;
+  model::Calibration& c = record.calibration;
   try {
     cv::FileStorage storage(text, cv::FileStorage::READ | cv::FileStorage::MEMORY);
     if (!storage.isOpened()) throw Error(where + ": not an OpenCV YAML file (cannot parse it)");
@@ -205,8 +275,11 @@ model::Calibration parse(const std::string& where, const std::string& text) {
                                     " (this ostd reads version " + std::to_string(kSchemaVersion) +
                                     ")");
     }
-    in.string("method");
-    in.string("date");
+    record.method = in.string("method");
+    record.date = in.string("date");
+    record.camera_id = in.identifier("camera_id", "unknown");
+    record.display_id = in.identifier("display_id", "unknown");
+    record.rms_px = in.rms_px();
 
     const std::string k_expected = "a 3×3 matrix with fx, fy > 0";
     const cv::Mat_<double> K = in.matrix("camera_matrix", 3, 3, k_expected);
@@ -225,12 +298,27 @@ model::Calibration parse(const std::string& where, const std::string& text) {
     c.image_width = in.positive_integer("image_width");
     c.image_height = in.positive_integer("image_height");
 
-    const cv::Mat_<double> T = in.matrix("T_eye_cam", 4, 4, "a 4×4 rigid transform");
-    for (int r = 0; r < 4; ++r) {
-      for (int col = 0; col < 4; ++col) c.T_eye_cam(r, col) = T(r, col);
+    if (in.has("display_projection")) {
+      const cv::Mat_<double> P = in.matrix("display_projection", 3, 4,
+                                           "a 3×4 matrix (display pixels ← tracking-camera mm)");
+      Eigen::Matrix<double, 3, 4> p;
+      for (int r = 0; r < 3; ++r) {
+        for (int col = 0; col < 4; ++col) p(r, col) = P(r, col);
+      }
+      c.P_display_cam = p;
     }
-
-    c.scale_factor = in.number("scale_factor", "a number > 0");
+    // A measured projection replaces T_eye_cam and the scale factor for drawing (see
+    // model::Calibration), so a file that has one need not carry them.
+    const bool geometry_required = !c.P_display_cam.has_value();
+    if (geometry_required || in.has("T_eye_cam")) {
+      const cv::Mat_<double> T = in.matrix("T_eye_cam", 4, 4, "a 4×4 rigid transform");
+      for (int r = 0; r < 4; ++r) {
+        for (int col = 0; col < 4; ++col) c.T_eye_cam(r, col) = T(r, col);
+      }
+    }
+    if (geometry_required || in.has("scale_factor")) {
+      c.scale_factor = in.number("scale_factor", "a number > 0");
+    }
     c.display_width = in.positive_integer("display_width");
     c.display_height = in.positive_integer("display_height");
   } catch (const cv::Exception& e) {
@@ -238,8 +326,8 @@ model::Calibration parse(const std::string& where, const std::string& text) {
     // what it choked on, and the file name makes it actionable.
     throw Error(where + ": not a readable OpenCV YAML file (" + opencv_reason(e) + ")");
   }
-  validate(where, c);
-  return c;
+  validate_record(where, record);
+  return record;
 }
 
 std::string read_file(const fs::path& path) {
@@ -269,24 +357,40 @@ std::string utc_now() {
   return buf;
 }
 
-std::string to_yaml(const model::Calibration& c, const std::string& method) {
+// Writes a matrix row by row, as !!opencv-matrix lays out its data.
+template <int Rows, int Cols>
+cv::Mat to_mat(const Eigen::Matrix<double, Rows, Cols>& m) {
+  cv::Mat out(Rows, Cols, CV_64F);
+  for (int r = 0; r < Rows; ++r) {
+    for (int c = 0; c < Cols; ++c) out.at<double>(r, c) = m(r, c);
+  }
+  return out;
+}
+
+std::string to_yaml(const CalibrationRecord& record) {
+  const model::Calibration& c = record.calibration;
   cv::FileStorage out(
       ".yaml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
   out.writeComment(
       "ostd calibration (see config/calibration/README.md). T_eye_cam maps tracking-camera "
       "coordinates into eye coordinates; millimetres, radians, pixels.");
   out << "schema_version" << kSchemaVersion;
-  out << "method" << method;
-  out << "date" << utc_now();
-  out << "camera_matrix" << cv::Mat(cv::Matx33d(c.camera.K().data()).t());
+  out << "method" << record.method;
+  out << "date" << (record.date.empty() ? utc_now() : record.date);
+  out << "camera_id" << record.camera_id;
+  out << "display_id" << record.display_id;
+  if (record.rms_px)
+    out << "residuals"
+        << "{"
+        << "rms_px" << *record.rms_px << "}";
+  out << "camera_matrix" << to_mat(c.camera.K());
   const model::Distortion& d = c.distortion;
   out << "distortion_coefficients" << cv::Mat(cv::Matx<double, 1, 5>(d.k1, d.k2, d.p1, d.p2, d.k3));
   out << "image_width" << c.image_width;
   out << "image_height" << c.image_height;
-  // Eigen is column-major; the transpose of the column-major buffer read as row-major
-  // is the matrix itself.
-  out << "T_eye_cam" << cv::Mat(cv::Matx44d(c.T_eye_cam.data()).t());
+  out << "T_eye_cam" << to_mat(c.T_eye_cam);
   out << "scale_factor" << c.scale_factor;
+  if (c.P_display_cam) out << "display_projection" << to_mat(*c.P_display_cam);
   out << "display_width" << c.display_width;
   out << "display_height" << c.display_height;
   return out.releaseAndGetString();
@@ -315,20 +419,62 @@ void fsync_directory(const fs::path& dir, const std::string& where) {
 
 }  // namespace
 
+bool same_calibration(const model::Calibration& a, const model::Calibration& b) {
+  const model::Intrinsics &ka = a.camera, &kb = b.camera;
+  const model::Distortion &da = a.distortion, &db = b.distortion;
+  return ka.fx == kb.fx && ka.fy == kb.fy && ka.cx == kb.cx && ka.cy == kb.cy &&
+         ka.skew == kb.skew && da.k1 == db.k1 && da.k2 == db.k2 && da.p1 == db.p1 &&
+         da.p2 == db.p2 && da.k3 == db.k3 && a.image_width == b.image_width &&
+         a.image_height == b.image_height && a.T_eye_cam == b.T_eye_cam &&
+         a.scale_factor == b.scale_factor && a.display_width == b.display_width &&
+         a.display_height == b.display_height && a.P_display_cam == b.P_display_cam;
+}
+
+bool same_record(const CalibrationRecord& a, const CalibrationRecord& b) {
+  return same_calibration(a.calibration, b.calibration) && a.method == b.method &&
+         a.date == b.date && a.camera_id == b.camera_id && a.display_id == b.display_id &&
+         a.rms_px == b.rms_px;
+}
+
+CalibrationRecord parse_calibration_record(const std::string& where, const std::string& text) {
+  return parse(where, text);
+}
+
+std::string read_calibration_text(const fs::path& path) {
+  return read_file(path);
+}
+
+std::string format_calibration_record(const std::string& where, const CalibrationRecord& record) {
+  validate_record(where, record);
+  const std::string text = to_yaml(record);
+  // Reading back what is about to be written proves the bytes are a file this code
+  // accepts (a method string with odd characters, say, cannot produce an unreadable file).
+  parse(where + " (as about to be written)", text);
+  return text;
+}
+
 model::Calibration load_calibration(const fs::path& path) {
+  return parse(path.string(), read_file(path)).calibration;
+}
+
+CalibrationRecord load_calibration_record(const fs::path& path) {
   return parse(path.string(), read_file(path));
 }
 
 void save_calibration(const fs::path& path, const model::Calibration& calibration,
                       const std::string& method) {
-  const std::string where = path.string();
-  validate(where, calibration);
-  if (method.empty()) throw Error(where + ": method: expected a non-empty string");
-  const std::string text = to_yaml(calibration, method);
-  // Reading back what is about to be written proves the bytes are a file this code
-  // accepts (a method string with odd characters, say, cannot produce an unreadable file).
-  parse(where + " (as about to be written)", text);
+  CalibrationRecord record;
+  record.calibration = calibration;
+  record.method = method;
+  save_calibration_record(path, record);
+}
 
+void save_calibration_record(const fs::path& path, const CalibrationRecord& record) {
+  write_file_atomically(path, format_calibration_record(path.string(), record));
+}
+
+void write_file_atomically(const fs::path& path, const std::string& text) {
+  const std::string where = path.string();
   const fs::path dir = path.parent_path().empty() ? fs::path(".") : path.parent_path();
   std::string temp = (dir / ("." + path.filename().string() + ".tmp-XXXXXX")).string();
   std::vector<char> name(temp.begin(), temp.end());

@@ -3,14 +3,39 @@
 // and writes it (`%YAML:1.0`), so OpenCV's own tools and scripts can produce it; its keys
 // are documented in config/calibration/README.md.
 #include <filesystem>
+#include <optional>
 #include <string>
 
 #include "daemon/model/calibration.hpp"
 
 namespace ostd::calibration {
 
-// The schema_version this code reads and writes.
+// The schema_version this code reads and writes. The keys added after the first release
+// (display_projection, camera_id, display_id, residuals) are all optional with a default
+// that means what a file without them always meant, so every version 1 file keeps its
+// meaning and the version stays 1.
 inline constexpr int kSchemaVersion = 1;
+
+// What the file says about a calibration besides the model: where it came from and what
+// it was made for. Kept out of model::Calibration, which is the maths and nothing else.
+struct CalibrationRecord {
+  model::Calibration calibration;
+  std::string method;  // how it was obtained, e.g. "paper-table-1", "spaam"; never empty
+  // When it was made. Files written by ostd hold UTC ISO 8601; saving a record whose date
+  // is empty writes the current UTC time.
+  std::string date;
+  // The tracking camera and the microdisplay it was made for, e.g.
+  // "v4l2:usb-046d_0825-video-index0" and "kopin-lcos-430x240"; "unknown" when not said.
+  std::string camera_id = "unknown";
+  std::string display_id = "unknown";
+  // residuals.rms_px: the solver's RMS residual in pixels; empty when not measured (the
+  // paper's Table 1, for one, gives none).
+  std::optional<double> rms_px;
+};
+
+// Every value equal, exactly: the numbers bit for bit, the strings byte for byte.
+bool same_calibration(const model::Calibration& a, const model::Calibration& b);
+bool same_record(const CalibrationRecord& a, const CalibrationRecord& b);
 
 // Reads and checks a calibration file. Every failure is an ostd::Error whose message
 // starts with the path and names the key and what was expected, e.g.
@@ -18,6 +43,7 @@ inline constexpr int kSchemaVersion = 1;
 // A file that cannot be opened or parsed (truncated, corrupt, not YAML) is such an error
 // too, never a crash.
 model::Calibration load_calibration(const std::filesystem::path& path);
+CalibrationRecord load_calibration_record(const std::filesystem::path& path);
 
 // Checks `calibration` with the same rules as load_calibration, then replaces `path`
 // atomically: the YAML goes to a temporary file in the same folder, is fsync'ed, renamed
@@ -27,5 +53,22 @@ model::Calibration load_calibration(const std::filesystem::path& path);
 // "paper-table-1", "spaam"); the date written is the current UTC time.
 void save_calibration(const std::filesystem::path& path, const model::Calibration& calibration,
                       const std::string& method);
+// The same for a whole record: method, date (empty: now), ids and residuals as given.
+void save_calibration_record(const std::filesystem::path& path, const CalibrationRecord& record);
+
+// The pieces the calibration store builds on, so that it checks and writes exactly what
+// the functions above do. `where` starts every message (a path, normally).
+//
+// Parses and checks a calibration held in memory.
+CalibrationRecord parse_calibration_record(const std::string& where, const std::string& text);
+// The file text of a record, after checking it with the rules of load (date empty: now).
+std::string format_calibration_record(const std::string& where, const CalibrationRecord& record);
+// The bytes of a file that is small enough to be a calibration; ostd::Error otherwise.
+std::string read_calibration_text(const std::filesystem::path& path);
+// Replaces `path` with `bytes` as save_calibration does: temporary file in the same
+// folder, fsync, rename, fsync of the folder. The temporary file is named
+// ".<name>.tmp-XXXXXX"; one left by a writer that was killed is never read as a
+// calibration, and the store removes it on its next write.
+void write_file_atomically(const std::filesystem::path& path, const std::string& bytes);
 
 }  // namespace ostd::calibration

@@ -336,5 +336,142 @@ TEST_F(CalibrationFile, EveryTruncationOfTheShippedFileIsRefusedOrLoadsNeverCras
   EXPECT_LE(loaded, 3u);
 }
 
+// The keys added for the store and SPAAM: display_projection, camera_id, display_id and
+// residuals.rms_px.
+
+Eigen::Matrix<double, 3, 4> spaam_like_projection() {
+  // K_display [R | t] with awkward decimals, so that a lossy write would show.
+  Eigen::Matrix3d K;
+  K << 512.123456789, -0.25, 215.3, 0, 509.87654321, 120.7, 0, 0, 1;
+  Eigen::Matrix<double, 3, 4> Rt;
+  Rt.leftCols<3>() =
+      Eigen::AngleAxisd(0.05, Eigen::Vector3d(0.3, 1, 0.2).normalized()).toRotationMatrix();
+  Rt.col(3) = Eigen::Vector3d(-121.241, 2.0144, 380.1 / 3.0);
+  return K * Rt;
+}
+
+TEST_F(CalibrationFile, RecordRoundTripsEveryNewKeyBitExactly) {
+  const fs::path p = dir / "spaam.yaml";
+  CalibrationRecord r;
+  r.calibration = valid();
+  r.calibration.P_display_cam = spaam_like_projection();
+  r.method = "spaam";
+  r.date = "2026-01-14T09:30:12Z";
+  r.camera_id = "v4l2:usb-046d_0825-video-index0";
+  r.display_id = "kopin-lcos-430x240";
+  r.rms_px = 0.1 + 0.2;  // 0.30000000000000004: needs all 17 digits
+  save_calibration_record(p, r);
+  const CalibrationRecord back = load_calibration_record(p);
+  ASSERT_TRUE(back.calibration.P_display_cam.has_value());
+  EXPECT_EQ(*back.calibration.P_display_cam, *r.calibration.P_display_cam);  // bit for bit
+  EXPECT_EQ(back.camera_id, r.camera_id);
+  EXPECT_EQ(back.display_id, r.display_id);
+  EXPECT_EQ(back.rms_px, r.rms_px);
+  EXPECT_EQ(back.method, "spaam");
+  EXPECT_EQ(back.date, r.date);
+  EXPECT_TRUE(same_record(back, r));
+  // The model loader sees the projection as well.
+  EXPECT_EQ(*load_calibration(p).P_display_cam, *r.calibration.P_display_cam);
+}
+
+TEST_F(CalibrationFile, NewKeysAreOptionalWithTheirDefaults) {
+  // The shipped file without them (as every file before them was): same meaning as always.
+  std::string old = paper_text;
+  for (const std::string key : {"camera_id", "display_id"}) {
+    const size_t at = old.find("\n" + key + ":");
+    if (at != std::string::npos) old.erase(at + 1, old.find('\n', at + 1) - at);
+  }
+  const fs::path p = dir / "old.yaml";
+  write(p, old);
+  const CalibrationRecord r = load_calibration_record(p);
+  EXPECT_EQ(r.camera_id, "unknown");
+  EXPECT_EQ(r.display_id, "unknown");
+  EXPECT_FALSE(r.rms_px.has_value());
+  EXPECT_FALSE(r.calibration.P_display_cam.has_value());
+  EXPECT_EQ(r.method, "paper-table-1");
+  // save_calibration (no record) writes "unknown" ids and no residuals.
+  save_calibration(dir / "saved.yaml", valid(), "eye");
+  const CalibrationRecord saved = load_calibration_record(dir / "saved.yaml");
+  EXPECT_EQ(saved.camera_id, "unknown");
+  EXPECT_FALSE(saved.rms_px.has_value());
+  EXPECT_THAT(saved.date, ::testing::MatchesRegex("[0-9]{4}-[0-9]{2}-[0-9]{2}T[0-9:]{8}Z"));
+}
+
+TEST_F(CalibrationFile, ShippedPaperDeviceNamesItsCameraAndDisplay) {
+  const CalibrationRecord r = load_calibration_record(kPaperDevice);
+  EXPECT_EQ(r.camera_id, "logitech-c905");
+  EXPECT_EQ(r.display_id, "kopin-lcos-430x240");
+  EXPECT_FALSE(r.rms_px.has_value()) << "Table 1 gives no residuals";
+}
+
+std::string projection_yaml(const std::string& data) {
+  return "display_projection: !!opencv-matrix\n   rows: 3\n   cols: 4\n   dt: d\n   data: [ " +
+         data + " ]\ndisplay_width: 430";
+}
+
+TEST_F(CalibrationFile, DisplayProjectionMustBeAFiniteRankThreeMatrix) {
+  const std::string bad = (dir / "bad.yaml").string();
+  const auto with = [&](const std::string& data) {
+    return error_for(replace(paper_text, "display_width: 430", projection_yaml(data)));
+  };
+  EXPECT_EQ(with("500., 0., 215., 0., 0., 500., 120., 0., 0., 0., 1., 0."), "");
+  EXPECT_EQ(with("500., 0., 215., 0., 1000., 0., 430., 0., 0., 0., 1., 0."),
+            bad +
+                ": display_projection: expected a 3×4 matrix of rank 3 (display pixels ← "
+                "tracking-camera mm), got rank 2");
+  EXPECT_THAT(with("0., 0., 0., 0., 0., 0., 0., 0., 0., 0., 0., 0."), HasSubstr("got rank 0"));
+  EXPECT_THAT(with("500., 0., 215., 0., 0., 500., 120., 0., 0., 0., .nan, 0."),
+              StartsWith(bad + ": display_projection: expected a 3×4 matrix"));
+  EXPECT_THAT(with("500., 0., 215., 0., 0., 500., 120., 0."),
+              StartsWith(bad + ": display_projection: expected a 3×4 matrix"));
+
+  CalibrationRecord r;
+  r.calibration = valid();
+  r.method = "spaam";
+  r.calibration.P_display_cam = Eigen::Matrix<double, 3, 4>::Zero();
+  EXPECT_THROW(save_calibration_record(dir / "never.yaml", r), Error);
+  EXPECT_FALSE(fs::exists(dir / "never.yaml"));
+}
+
+TEST_F(CalibrationFile, AProjectionMakesTEyeCamAndScaleOptional) {
+  std::string text =
+      replace(paper_text, "display_width: 430",
+              projection_yaml("500., 0., 215., 0., 0., 500., 120., 0., 0., 0., 1., 0."));
+  text = replace(text, "\nT_eye_cam:", "\nx_T_eye_cam:");
+  text = replace(text, "\nscale_factor:", "\nx_scale_factor:");
+  EXPECT_EQ(error_for(text), "");
+  const model::Calibration c = load_calibration(dir / "bad.yaml");
+  EXPECT_TRUE(c.T_eye_cam.isIdentity(0.0));
+  EXPECT_EQ(c.scale_factor, 1.0);
+  ASSERT_TRUE(c.P_display_cam.has_value());
+  EXPECT_EQ((*c.P_display_cam)(0, 0), 500.0);
+}
+
+TEST_F(CalibrationFile, IdsAndResidualsAreChecked) {
+  const std::string bad = (dir / "bad.yaml").string();
+  EXPECT_EQ(error_for(replace(paper_text, "camera_id: \"logitech-c905\"", "camera_id: \"\"")),
+            bad +
+                ": camera_id: expected a non-empty string (or no camera_id key at all), got an "
+                "empty string");
+  EXPECT_EQ(error_for(replace(paper_text, "display_id: \"kopin-lcos-430x240\"", "display_id: 7")),
+            bad +
+                ": display_id: expected a non-empty string (or no display_id key at all), got "
+                "the integer 7");
+  EXPECT_EQ(error_for(replace(paper_text, "display_width: 430",
+                              "residuals:\n   rms_px: -0.5\ndisplay_width: 430")),
+            bad + ": residuals.rms_px: expected a number >= 0, got -0.5");
+  EXPECT_EQ(error_for(replace(paper_text, "display_width: 430",
+                              "residuals:\n   rms_px: \"small\"\ndisplay_width: 430")),
+            bad + ": residuals.rms_px: expected a number >= 0, got the string \"small\"");
+  EXPECT_EQ(
+      error_for(replace(paper_text, "display_width: 430", "residuals: 0.4\ndisplay_width: 430")),
+      bad + ": residuals: expected a mapping such as {rms_px: 0.4}, got the number 0.4");
+  // Other residuals a solver adds are kept out of the way, not refused.
+  EXPECT_EQ(error_for(replace(paper_text, "display_width: 430",
+                              "residuals:\n   rms_px: 0.25\n   rms_mm: 0.1\ndisplay_width: 430")),
+            "");
+  EXPECT_EQ(load_calibration_record(dir / "bad.yaml").rms_px, 0.25);
+}
+
 }  // namespace
 }  // namespace ostd::calibration

@@ -15,3 +15,13 @@ target_compile_definitions(test_render_cli PRIVATE
   OSTD_TEST_TMP="${CMAKE_BINARY_DIR}/test-tmp")
 add_dependencies(test_render_cli ostd)
 gtest_discover_tests(test_render_cli DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 300)
+
+# Hot reload of the calibration in a running `ostd run` (started in the background).
+add_executable(test_hot_reload test_hot_reload.cpp ostd_process.cpp)
+target_link_libraries(test_hot_reload PRIVATE GTest::gtest_main ostd_opencv)
+target_compile_definitions(test_hot_reload PRIVATE
+  OSTD_BINARY="$<TARGET_FILE:ostd>"
+  OSTD_SOURCE_DIR="${OSTD_SOURCE_DIR}"
+  OSTD_TEST_TMP="${CMAKE_BINARY_DIR}/test-tmp")
+add_dependencies(test_hot_reload ostd)
+gtest_discover_tests(test_hot_reload DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 300)

@@ -1,12 +1,18 @@
 #include "tests/e2e/ostd_process.hpp"
 
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdlib>
 #include <fstream>
+#include <regex>
 #include <sstream>
 #include <stdexcept>
+#include <thread>
 
 namespace ostd::test {
 namespace {
@@ -64,6 +70,93 @@ ProcessResult run_ostd(const std::vector<std::string>& args, int timeout_s) {
   r.err = read_file(dir / "err");
   std::filesystem::remove_all(dir);
   return r;
+}
+
+}  // namespace ostd::test
+
+namespace ostd::test {
+
+BackgroundOstd::BackgroundOstd(const std::vector<std::string>& args,
+                               const std::filesystem::path& stderr_file)
+    : stderr_file_(stderr_file) {
+  std::vector<std::string> storage = {OSTD_BINARY};
+  storage.insert(storage.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (std::string& s : storage) argv.push_back(s.data());
+  argv.push_back(nullptr);
+  const int err_fd = ::open(stderr_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (err_fd < 0) throw std::runtime_error("cannot create " + stderr_file.string());
+  const pid_t pid = ::fork();
+  if (pid < 0) {
+    ::close(err_fd);
+    throw std::runtime_error("cannot fork");
+  }
+  if (pid == 0) {
+    // A test that crashes must not leave a daemon running.
+    ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+    const int null_fd = ::open("/dev/null", O_RDWR);
+    ::dup2(null_fd, 0);
+    ::dup2(null_fd, 1);
+    ::dup2(err_fd, 2);
+    ::execv(OSTD_BINARY, argv.data());
+    ::_exit(127);
+  }
+  ::close(err_fd);
+  pid_ = pid;
+}
+
+BackgroundOstd::~BackgroundOstd() {
+  if (pid_ > 0) {
+    ::kill(pid_, SIGKILL);
+    ::waitpid(pid_, nullptr, 0);
+  }
+}
+
+std::string BackgroundOstd::err() const {
+  return read_file(stderr_file_);
+}
+
+bool BackgroundOstd::reaped() {
+  if (pid_ <= 0) return true;
+  int status = 0;
+  if (::waitpid(pid_, &status, WNOHANG) != pid_) return false;
+  exit_status_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  pid_ = -1;
+  return true;
+}
+
+std::size_t BackgroundOstd::wait_for_stderr(const std::string& pattern, int timeout_s,
+                                            std::size_t from) {
+  const std::regex re(pattern);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(timeout_s);
+  for (;;) {
+    // Whether it had exited is taken before reading, so that its last words are read.
+    const bool exited = reaped();
+    const std::string text = err();
+    std::smatch m;
+    if (from <= text.size()) {
+      const std::string tail = text.substr(from);
+      if (std::regex_search(tail, m, re)) {
+        return from + static_cast<std::size_t>(m.position(0) + m.length(0));
+      }
+    }
+    if (exited || std::chrono::steady_clock::now() > deadline) return std::string::npos;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+}
+
+int BackgroundOstd::terminate(int timeout_s) {
+  if (reaped()) return exit_status_;
+  ::kill(pid_, SIGTERM);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(timeout_s);
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (reaped()) return exit_status_;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ::kill(pid_, SIGKILL);
+  ::waitpid(pid_, nullptr, 0);
+  pid_ = -1;
+  return -1;
 }
 
 }  // namespace ostd::test

@@ -142,6 +142,26 @@ TEST_F(Cli, TrackPrintsOneJsonObjectPerFrameWithTheTruth) {
   EXPECT_EQ(n, 20);
 }
 
+TEST_F(Cli, RunFallsBackToTheLastGoodCalibrationWhenTheCurrentOneIsCorrupt) {
+  const fs::path store = dir_ / "calibration";
+  fs::create_directories(store / "history");
+  const fs::path good = store / "history" / "20260101T000000.000000Z-paper-table-1.yaml";
+  fs::copy_file(source_config_dir() / "calibration/paper-device.yaml", good);
+  write_file(store / "current.yaml", "%YAML:1.0\ncamera_matrix: !!opencv-matrix\n  rows: 3\n");
+  const fs::path config =
+      write("ostd.toml", "calibration = \"" + (store / "current.yaml").string() + "\"\ncase = \"" +
+                             (source_config_dir() / "cases/example/case.toml").string() + "\"\n");
+  const ProcessResult r = run_ostd({"run", "--config", config.string(), "--frames", "5"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("calibration refused: " + (store / "current.yaml").string()),
+            std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("using " + good.string()), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("tracked 5"), std::string::npos) << r.err;
+  // check-config still reports the broken file: falling back is for the running box.
+  EXPECT_EQ(run_ostd({"check-config", config.string()}).status, 1);
+}
+
 TEST_F(Cli, MissingConfigNamesTheFile) {
   const ProcessResult r = run_ostd({"run", "--config", (dir_ / "nowhere.toml").string()});
   EXPECT_EQ(r.status, 1);

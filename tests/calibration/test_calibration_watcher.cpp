@@ -1,0 +1,116 @@
+// The frame loop's side of hot reload, without a daemon: when the watcher says the
+// calibration file changed, and what the reloader does with the new file.
+#include <stdlib.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "daemon/app/calibration_watcher.hpp"
+#include "daemon/calibration/calibration_file.hpp"
+
+namespace ostd::app {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+
+void write(const fs::path& p, const std::string& text) {
+  std::ofstream out(p, std::ios::binary | std::ios::trunc);
+  out << text;
+}
+
+model::Calibration valid() {
+  model::Calibration c;
+  c.camera = {520.7812, 520.6107, 330.9274, 237.5057, -0.1944};
+  c.T_eye_cam(0, 3) = -121.241;
+  c.scale_factor = 4.71428;
+  return c;
+}
+
+class Watcher : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::string tmpl = (fs::temp_directory_path() / "ostd-watcher-test-XXXXXX").string();
+    ASSERT_NE(mkdtemp(tmpl.data()), nullptr);
+    dir = tmpl;
+    file = dir / "current.yaml";
+    calibration::save_calibration(file, valid(), "eye");
+  }
+  void TearDown() override { fs::remove_all(dir); }
+
+  fs::path dir, file;
+};
+
+TEST_F(Watcher, SeesRenamesAndInPlaceWritesOfItsFileOnly) {
+  CalibrationWatcher watcher(file);
+  EXPECT_FALSE(watcher.changed());
+  calibration::save_calibration(file, valid(), "eye");  // temporary file + rename
+  EXPECT_TRUE(watcher.changed());
+  EXPECT_FALSE(watcher.changed()) << "once per change";
+  write(file, "%YAML:1.0\n");  // in place, closed
+  EXPECT_TRUE(watcher.changed());
+  write(dir / "other.yaml", "x");  // a neighbour
+  calibration::save_calibration(dir / "other.yaml", valid(), "eye");
+  EXPECT_FALSE(watcher.changed());
+}
+
+TEST_F(Watcher, ReloaderTakesANewCalibrationAndRebuildsTheTrackerOnlyForNewIntrinsics) {
+  std::ostringstream log;
+  CalibrationReloader reloader(file, config::TrackingConfig{}, log);
+  const model::Calibration in_use = valid();
+  EXPECT_FALSE(reloader.poll(in_use).has_value()) << "the file still holds what is in use";
+  EXPECT_EQ(log.str(), "");
+
+  model::Calibration scaled = valid();
+  scaled.scale_factor = 2.5;
+  calibration::save_calibration(file, scaled, "eye");
+  std::optional<CalibrationUpdate> update = reloader.poll(in_use);
+  ASSERT_TRUE(update.has_value()) << log.str();
+  EXPECT_EQ(update->calibration.scale_factor, 2.5);
+  EXPECT_EQ(update->tracker, nullptr) << "same intrinsics: the running tracker stays";
+  EXPECT_THAT(log.str(), HasSubstr("ostd: calibration reloaded from " + file.string() +
+                                   " (method eye, date "));
+
+  model::Calibration other_camera = scaled;
+  other_camera.camera.fx = 530.0;
+  calibration::save_calibration(file, other_camera, "camera");
+  update = reloader.poll(scaled);
+  ASSERT_TRUE(update.has_value()) << log.str();
+  EXPECT_NE(update->tracker, nullptr) << "new intrinsics: a new tracker";
+  EXPECT_FALSE(reloader.poll(other_camera).has_value()) << "nothing changed since";
+}
+
+TEST_F(Watcher, ReloaderRefusesBadAndMismatchedFilesAndSaysSo) {
+  std::ostringstream log;
+  CalibrationReloader reloader(file, config::TrackingConfig{}, log);
+  const model::Calibration in_use = valid();
+  EXPECT_FALSE(reloader.poll(in_use).has_value());
+
+  write(file, "%YAML:1.0\n---\nschema_version: 99\n");
+  EXPECT_FALSE(reloader.poll(in_use).has_value());
+  EXPECT_EQ(log.str(), "ostd: calibration " + file.string() +
+                           " refused: schema_version: unknown version 99 (this ostd reads "
+                           "version 1); keeping the previous one\n");
+
+  log.str("");
+  model::Calibration other_display = valid();
+  other_display.display_width = 800;
+  calibration::save_calibration(file, other_display, "eye");
+  EXPECT_FALSE(reloader.poll(in_use).has_value());
+  EXPECT_THAT(log.str(), HasSubstr("refused: display_width × display_height: made for 800×240 "
+                                   "but the display is 430×240; keeping the previous one"));
+
+  // The good file back after refusals: said, though it is what is in use.
+  log.str("");
+  calibration::save_calibration(file, valid(), "eye");
+  EXPECT_TRUE(reloader.poll(in_use).has_value());
+  EXPECT_THAT(log.str(), HasSubstr("ostd: calibration reloaded from "));
+}
+
+}  // namespace
+}  // namespace ostd::app
