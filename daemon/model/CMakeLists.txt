@@ -4,5 +4,7 @@ add_library(ostd_model STATIC
   camera.cpp
   eye_calibration.cpp
   display_projection.cpp
+  eye_camera_solver.cpp
+  spaam_solver.cpp
 )
 target_link_libraries(ostd_model PUBLIC Eigen3::Eigen ostd_common)
