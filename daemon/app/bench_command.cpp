@@ -1,0 +1,95 @@
+#include "daemon/app/bench_command.hpp"
+
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <string>
+
+#include <opencv2/core.hpp>
+
+#include "daemon/app/session.hpp"
+#include "daemon/bench/accuracy_experiment.hpp"
+#include "daemon/bench/tracking_benchmark.hpp"
+#include "daemon/calibration/calibration_file.hpp"
+#include "daemon/common/error.hpp"
+
+namespace ostd::app {
+namespace {
+
+struct BenchArgs {
+  std::filesystem::path config = default_config_path();
+  std::filesystem::path plot;
+  bool quick = false;
+  int frames = 255;
+};
+
+// Runs `body`, turning the errors of a bad input into a message and exit status 1.
+template <class F>
+int guarded(const char* name, F body) {
+  try {
+    body();
+    return 0;
+  } catch (const Error& e) {
+    std::cerr << "ostd bench " << name << ": " << e.what() << std::endl;
+  } catch (const cv::Exception& e) {
+    std::cerr << "ostd bench " << name << ": OpenCV: " << e.what() << std::endl;
+  } catch (const std::exception& e) {
+    std::cerr << "ostd bench " << name << ": " << e.what() << std::endl;
+  }
+  return 1;
+}
+
+int bench_accuracy(const BenchArgs& args) {
+  return guarded("accuracy", [&] {
+    const config::Config cfg = load_config(args.config);
+    const model::Calibration calibration = calibration::load_calibration(cfg.calibration_file);
+    const bench::ExperimentOptions options =
+        bench::default_experiment(cfg, calibration, args.quick);
+    const std::vector<bench::ConditionResult> rows = bench::run_accuracy_experiment(options);
+    bench::print_accuracy_table(std::cout, options, rows);
+    std::cout << '\n';
+    bench::print_refinement_table(
+        std::cout, bench::compare_refinements(options, {"clean", "noise", "defocus"}));
+    if (!args.plot.empty()) {
+      bench::write_fig8_plot(args.plot, rows, "noise");
+      std::cout << "\nFig. 8 plot (condition noise): " << args.plot.string() << '\n';
+    }
+    std::cout.flush();
+  });
+}
+
+int bench_tracking(const BenchArgs& args) {
+  return guarded("tracking", [&] {
+    const config::Config cfg = load_config(args.config);
+    const bench::TrackingBenchmarkOptions options =
+        bench::default_tracking_benchmark(cfg, args.frames);
+    bench::print_tracking_table(std::cout, options, bench::run_tracking_benchmark(options));
+    std::cout.flush();
+  });
+}
+
+}  // namespace
+
+void add_bench_commands(CLI::App& app, int& status) {
+  // The arguments outlive parse(): the callbacks run during it.
+  auto args = std::make_shared<BenchArgs>();
+  CLI::App* bench = app.add_subcommand("bench", "Accuracy and speed figures of the tracking");
+  bench->require_subcommand(1);
+
+  CLI::App* accuracy = bench->add_subcommand(
+      "accuracy", "The paper's 5.4 error experiment on the simulated camera: table and plot");
+  accuracy->add_option("--config", args->config, "Configuration file")->capture_default_str();
+  accuracy->add_option("--plot", args->plot, "Write the Fig. 8 plot to this PNG file");
+  accuracy->add_flag("--quick", args->quick, "2 frames per table position instead of 15");
+  accuracy->callback([args, &status] { status = bench_accuracy(*args); });
+
+  CLI::App* speed = bench->add_subcommand(
+      "tracking", "Per-stage tracking times against OpenCV's default ArUco and AprilTag 3");
+  speed->add_option("--config", args->config, "Configuration file")->capture_default_str();
+  speed->add_option("--frames", args->frames, "Frames per camera")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  speed->callback([args, &status] { status = bench_tracking(*args); });
+}
+
+}  // namespace ostd::app

@@ -1,0 +1,348 @@
+#include "daemon/bench/tracking_benchmark.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <functional>
+#include <numbers>
+#include <ostream>
+
+#include <apriltag/apriltag.h>
+#include <apriltag/apriltag_pose.h>
+#include <apriltag/tag36h11.h>
+#include <Eigen/Geometry>
+#include <opencv2/aruco.hpp>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "daemon/capture/sim_source.hpp"
+#include "daemon/common/error.hpp"
+#include "daemon/tracking/marker_tracker.hpp"
+
+namespace ostd::bench {
+namespace {
+
+// AprilTag's detector only knows AprilTag families, so all pipelines see a tag36h11
+// marker (OpenCV's DICT_APRILTAG_36h11 holds the same codes): one frame set for all.
+constexpr const char* kDictionary = "DICT_APRILTAG_36h11";
+constexpr int kMarkerId = 0;
+// AprilTag's pose frame for this tag is the marker frame turned half a turn about its y
+// axis (x and z reversed, measured against the sim's truth): R_marker = R_tag·diag(these).
+constexpr double kTagToMarker[3] = {-1.0, 1.0, -1.0};
+
+using Clock = std::chrono::steady_clock;
+double us_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::micro>(Clock::now() - t0).count();
+}
+
+// One frame's outcome of a pipeline: stage times (µs) and the pose, if found.
+struct Sample {
+  double detect = 0, refine = 0, pose = 0;
+  bool detected = false;
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+};
+
+Eigen::Matrix4d from_rvec_tvec(const cv::Vec3d& rvec, const cv::Vec3d& tvec) {
+  cv::Matx33d R;
+  cv::Rodrigues(rvec, R);
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) T(r, c) = R(r, c);
+    T(r, 3) = tvec[r];
+  }
+  return T;
+}
+
+// OpenCV as its tutorial has it: default DetectorParameters (no corner refinement) on
+// the full frame, then solvePnP's default SOLVEPNP_ITERATIVE with the camera matrix.
+class OpenCvDefault {
+ public:
+  OpenCvDefault(const config::SimConfig& sim, double side)
+      : dictionary_(tracking::dictionary_by_name(kDictionary)),
+        parameters_(cv::aruco::DetectorParameters::create()),
+        K_(sim.intrinsics[0], sim.intrinsics[1], sim.intrinsics[2], 0, sim.intrinsics[3],
+           sim.intrinsics[4], 0, 0, 1) {
+    const double h = side / 2;
+    object_ = {{-h, h, 0}, {h, h, 0}, {h, -h, 0}, {-h, -h, 0}};
+  }
+  Sample run(const cv::Mat& gray) {
+    Sample s;
+    const auto t0 = Clock::now();
+    cv::aruco::detectMarkers(gray, dictionary_, corners_, ids_, parameters_);
+    s.detect = us_since(t0);
+    const auto it = std::find(ids_.begin(), ids_.end(), kMarkerId);
+    if (it == ids_.end()) return s;
+    const auto t1 = Clock::now();
+    cv::Vec3d rvec, tvec;
+    s.detected = cv::solvePnP(object_, corners_[static_cast<std::size_t>(it - ids_.begin())], K_,
+                              cv::noArray(), rvec, tvec);
+    s.pose = us_since(t1);
+    if (s.detected) s.T = from_rvec_tvec(rvec, tvec);
+    return s;
+  }
+
+ private:
+  cv::Ptr<cv::aruco::Dictionary> dictionary_;
+  cv::Ptr<cv::aruco::DetectorParameters> parameters_;
+  cv::Matx33d K_;
+  std::vector<cv::Point3d> object_;
+  std::vector<std::vector<cv::Point2f>> corners_;
+  std::vector<int> ids_;
+};
+
+// AprilTag 3 with the settings of its examples (quad_decimate 2, one thread, edge
+// refinement on) and its own pose (estimate_tag_pose: homography, then orthogonal
+// iteration over the two ambiguous poses).
+class AprilTag3 {
+ public:
+  AprilTag3(const config::SimConfig& sim, double side)
+      : detector_(apriltag_detector_create()), family_(tag36h11_create()), side_(side) {
+    apriltag_detector_add_family(detector_, family_);
+    detector_->quad_decimate = 2.0f;
+    detector_->nthreads = 1;
+    fx_ = sim.intrinsics[0];
+    cx_ = sim.intrinsics[2];
+    fy_ = sim.intrinsics[3];
+    cy_ = sim.intrinsics[4];
+  }
+  ~AprilTag3() {
+    apriltag_detector_destroy(detector_);
+    tag36h11_destroy(family_);
+  }
+  AprilTag3(const AprilTag3&) = delete;
+  AprilTag3& operator=(const AprilTag3&) = delete;
+
+  Sample run(const cv::Mat& gray) {
+    Sample s;
+    image_u8_t image{gray.cols, gray.rows, static_cast<int32_t>(gray.step[0]),
+                     const_cast<uint8_t*>(gray.ptr<uint8_t>(0))};
+    const auto t0 = Clock::now();
+    zarray_t* detections = apriltag_detector_detect(detector_, &image);
+    s.detect = us_since(t0);
+    for (int i = 0; i < zarray_size(detections); ++i) {
+      apriltag_detection_t* d = nullptr;
+      zarray_get(detections, i, &d);
+      if (d->id != kMarkerId) continue;
+      const auto t1 = Clock::now();
+      apriltag_detection_info_t info{d, side_, fx_, fy_, cx_, cy_};
+      apriltag_pose_t pose;
+      estimate_tag_pose(&info, &pose);
+      s.pose = us_since(t1);
+      Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+      for (int r = 0; r < 3; ++r) {
+        for (int c = 0; c < 3; ++c) T(r, c) = MATD_EL(pose.R, r, c) * kTagToMarker[c];
+        T(r, 3) = MATD_EL(pose.t, r, 0);
+      }
+      // Debian's libapriltag does not export matd_destroy; a matd_t is one calloc'd block
+      // with its elements inline (matd.h), which is what matd_destroy frees.
+      std::free(pose.R);
+      std::free(pose.t);
+      s.T = T;
+      s.detected = true;
+      break;
+    }
+    apriltag_detections_destroy(detections);
+    return s;
+  }
+
+ private:
+  apriltag_detector_t* detector_;
+  apriltag_family_t* family_;
+  double side_;
+  double fx_ = 0, fy_ = 0, cx_ = 0, cy_ = 0;
+};
+
+StageStats stage_stats(std::vector<double> v) {
+  StageStats s;
+  if (v.empty()) return s;
+  std::sort(v.begin(), v.end());
+  const auto at = [&](double q) {
+    const std::size_t k = static_cast<std::size_t>(std::ceil(q * static_cast<double>(v.size())));
+    return v[std::min(v.size() - 1, k == 0 ? 0 : k - 1)];
+  };
+  s.p50_us = at(0.50);
+  s.p99_us = at(0.99);
+  return s;
+}
+
+struct Collector {
+  PipelineResult result;
+  std::vector<double> convert, detect, refine, pose, total, lateral, depth, rotation;
+  void add(double convert_us, const Sample& s, const Eigen::Matrix4d& truth) {
+    ++result.frames;
+    convert.push_back(convert_us);
+    detect.push_back(s.detect);
+    refine.push_back(s.refine);
+    pose.push_back(s.pose);
+    total.push_back(convert_us + s.detect + s.refine + s.pose);
+    if (!s.detected) return;
+    ++result.detected;
+    const Eigen::Vector3d d = s.T.topRightCorner<3, 1>() - truth.topRightCorner<3, 1>();
+    lateral.push_back(std::hypot(d.x(), d.y()));
+    depth.push_back(std::abs(d.z()));
+    const Eigen::Matrix3d r = s.T.topLeftCorner<3, 3>().transpose() * truth.topLeftCorner<3, 3>();
+    rotation.push_back(Eigen::AngleAxisd(r).angle() * 180.0 / std::numbers::pi);
+  }
+  PipelineResult finish() {
+    result.convert = stage_stats(convert);
+    result.detect = stage_stats(detect);
+    result.refine = stage_stats(refine);
+    result.pose = stage_stats(pose);
+    result.total = stage_stats(total);
+    result.lateral_mm = stats_of(lateral);
+    result.depth_mm = stats_of(depth);
+    result.rotation_deg = stats_of(rotation);
+    return result;
+  }
+};
+
+std::string fixed(double v, int decimals) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.*f", decimals, v);
+  return buf;
+}
+
+}  // namespace
+
+TrackingBenchmarkOptions default_tracking_benchmark(const config::Config& config, int frames) {
+  TrackingBenchmarkOptions o;
+  o.sim = config.sim;
+  o.marker_size_mm = config.tracking.marker_size_mm;
+  o.cameras = {scaled_camera(config.sim, 640, 480), scaled_camera(config.sim, 1280, 720)};
+  o.condition = {"noise", config.sim.noise_sigma, config.sim.blur_sigma_px, 0.0, 1.0, 0.0};
+  o.frames = frames;
+  return o;
+}
+
+std::vector<PipelineResult> run_tracking_benchmark(const TrackingBenchmarkOptions& o) {
+  if (o.frames < 1) throw Error("bench tracking: --frames must be at least 1");
+  const int threads = cv::getNumThreads();
+  cv::setNumThreads(1);
+  std::vector<PipelineResult> rows;
+  config::TrackingConfig tracking;
+  tracking.dictionary = kDictionary;
+  tracking.marker_ids = {kMarkerId};
+  tracking.marker_size_mm = o.marker_size_mm;
+  const std::vector<int> sweep = capture::xy_table_sweep(o.sim.steps);
+  try {
+    for (const CameraSetup& camera : o.cameras) {
+      ConditionedSim sim(camera, tracking);
+      tracking::MarkerTracker ours(tracking, intrinsics_of(camera.sim), distortion_of(camera.sim));
+      tracking::TrackerOptions fast;
+      fast.roi_search = true;
+      fast.detect_scale = 0.5;
+      tracking::MarkerTracker ours_fast(tracking, intrinsics_of(camera.sim),
+                                        distortion_of(camera.sim), fast);
+      OpenCvDefault opencv(camera.sim, o.marker_size_mm);
+      AprilTag3 apriltag(camera.sim, o.marker_size_mm);
+
+      const auto tracker_run = [](tracking::MarkerTracker& t) {
+        return [&t](const cv::Mat& gray) {
+          Sample s;
+          const auto t0 = Clock::now();
+          const tracking::TrackResult r = t.track(gray);
+          const double total = us_since(t0);
+          // The tracker's own clock has µs steps; the wall time of the call is split
+          // in its proportions so that the stages add up to what the call cost.
+          const double inner = static_cast<double>(r.detect_us + r.pose_us);
+          const double scale = inner > 0 ? total / inner : 1.0;
+          s.refine = scale * static_cast<double>(r.refine_us);
+          s.detect = scale * static_cast<double>(r.detect_us - r.refine_us);
+          s.pose = total - s.detect - s.refine;
+          s.detected = r.detected;
+          s.T = r.T_cam_marker;
+          return s;
+        };
+      };
+      struct Pipeline {
+        std::string name;
+        std::function<Sample(const cv::Mat&)> run;
+        Collector collected;
+      };
+      std::vector<Pipeline> pipelines;
+      pipelines.push_back({"ostd", tracker_run(ours), {}});
+      pipelines.push_back({"ostd roi+half", tracker_run(ours_fast), {}});
+      pipelines.push_back({"opencv-default", [&](const cv::Mat& g) { return opencv.run(g); }, {}});
+      pipelines.push_back({"apriltag3", [&](const cv::Mat& g) { return apriltag.run(g); }, {}});
+
+      cv::Mat gray, yuyv(camera.height, camera.width, CV_8UC2), converted;
+      std::vector<cv::Mat> planes(2);
+      // A short warm-up so that first-touch allocations and cold caches are not timed.
+      const int warmup = std::min(5, o.frames);
+      for (int n = -warmup; n < o.frames; ++n) {
+        const int index = std::max(0, n);
+        const int step = sweep[static_cast<std::size_t>(index) * sweep.size() /
+                               static_cast<std::size_t>(o.frames)];
+        sim.frame(step, o.condition, (static_cast<uint64_t>(o.sim.seed) << 32) + index, gray);
+        // The camera's YUYV as V4L2 delivers it: luma interleaved with neutral chroma.
+        planes[0] = gray;
+        planes[1] = cv::Mat(gray.size(), CV_8U, cv::Scalar(128));
+        cv::merge(planes, yuyv);
+        const Eigen::Matrix4d truth = sim.pose(step);
+        for (Pipeline& p : pipelines) {
+          const auto t0 = Clock::now();
+          cv::cvtColor(yuyv, converted, cv::COLOR_YUV2GRAY_YUYV);
+          const double convert_us = us_since(t0);
+          const Sample s = p.run(converted);
+          if (n >= 0) p.collected.add(convert_us, s, truth);
+        }
+      }
+      for (Pipeline& p : pipelines) {
+        p.collected.result.camera = camera.name;
+        p.collected.result.pipeline = p.name;
+        rows.push_back(p.collected.finish());
+      }
+    }
+  } catch (...) {
+    cv::setNumThreads(threads);
+    throw;
+  }
+  cv::setNumThreads(threads);
+  return rows;
+}
+
+void print_tracking_table(std::ostream& out, const TrackingBenchmarkOptions& o,
+                          const std::vector<PipelineResult>& rows) {
+  out << "ostd bench tracking: " << o.frames << " frames per camera over the XY-table sweep, "
+      << o.marker_size_mm << " mm " << kDictionary << " id " << kMarkerId
+      << " (one frame set for every pipeline), noise " << o.condition.noise_sigma << ", blur "
+      << o.condition.defocus_sigma_px << " px, one thread; times in ms, p50/p99\n";
+  char line[400];
+  std::snprintf(line, sizeof line, "%-9s %-15s %-9s %-13s %-13s %-13s %-13s %-13s %-8s %-8s %-8s\n",
+                "camera", "pipeline", "detected", "convert", "detect", "refine", "pose", "total",
+                "lateral", "depth", "rotation");
+  out << line;
+  std::snprintf(line, sizeof line, "%-9s %-15s %-9s %-13s %-13s %-13s %-13s %-13s %-8s %-8s %-8s\n",
+                "", "", "", "p50/p99", "p50/p99", "p50/p99", "p50/p99", "p50/p99", "mean mm",
+                "mean mm", "mean deg");
+  out << line;
+  const auto ms = [](const StageStats& s) {
+    return fixed(s.p50_us / 1000, 3) + "/" + fixed(s.p99_us / 1000, 3);
+  };
+  for (const PipelineResult& r : rows) {
+    const std::string det = std::to_string(r.detected) + "/" + std::to_string(r.frames);
+    std::snprintf(line, sizeof line,
+                  "%-9s %-15s %-9s %-13s %-13s %-13s %-13s %-13s %-8s %-8s %-8s\n",
+                  r.camera.c_str(), r.pipeline.c_str(), det.c_str(), ms(r.convert).c_str(),
+                  ms(r.detect).c_str(), ms(r.refine).c_str(), ms(r.pose).c_str(),
+                  ms(r.total).c_str(), fixed(r.lateral_mm.mean, 3).c_str(),
+                  fixed(r.depth_mm.mean, 3).c_str(), fixed(r.rotation_deg.mean, 3).c_str());
+    out << line;
+  }
+  out << "speed-ups (p50 total of the baseline / p50 total of ostd):\n";
+  for (const PipelineResult& r : rows) {
+    if (r.pipeline.rfind("ostd", 0) != 0) continue;
+    for (const PipelineResult& b : rows) {
+      if (b.camera != r.camera || b.pipeline.rfind("ostd", 0) == 0) continue;
+      out << "  " << r.camera << " " << r.pipeline << " vs " << b.pipeline << ": "
+          << fixed(b.total.p50_us / r.total.p50_us, 2) << "x\n";
+    }
+  }
+  out << "goals (issue 4): >= 3x faster than opencv-default at equal or better accuracy; "
+         "< 2 ms per 1280x720 frame on one core\n";
+}
+
+}  // namespace ostd::bench

@@ -1,0 +1,41 @@
+#pragma once
+// `ostd bench tracking`: per-stage timings of the tracker against the two pipelines a user
+// would otherwise pick, on the same simulated frames in the same run, and the accuracy of
+// each on those frames. Figures only; nothing here passes or fails.
+#include <iosfwd>
+#include <string>
+#include <vector>
+
+#include "daemon/bench/accuracy_experiment.hpp"
+#include "daemon/bench/sim_frames.hpp"
+#include "daemon/config/config.hpp"
+
+namespace ostd::bench {
+
+struct TrackingBenchmarkOptions {
+  config::SimConfig sim;  // the 640×480 set-up; the table sweep is spread over `frames`
+  double marker_size_mm = 50.0;
+  std::vector<CameraSetup> cameras;
+  ImageCondition condition;  // the sim's default webcam: noise σ 2, blur 0.6 px
+  int frames = 255;          // per camera
+};
+TrackingBenchmarkOptions default_tracking_benchmark(const config::Config& config, int frames);
+
+struct StageStats {
+  double p50_us = 0, p99_us = 0;
+};
+
+struct PipelineResult {
+  std::string camera;
+  std::string pipeline;
+  int frames = 0, detected = 0;
+  StageStats convert, detect, refine, pose, total;
+  Stats lateral_mm, depth_mm, rotation_deg;
+};
+
+// Every pipeline on every frame, one thread (OpenCV's pool is set to 1 for the run).
+std::vector<PipelineResult> run_tracking_benchmark(const TrackingBenchmarkOptions& options);
+void print_tracking_table(std::ostream& out, const TrackingBenchmarkOptions& options,
+                          const std::vector<PipelineResult>& rows);
+
+}  // namespace ostd::bench
