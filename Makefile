@@ -14,7 +14,7 @@ OSTD      := $(BUILD)/bin/ostd
 # Why each library is there is written in the README ("Dependencies").
 DEPS := build-essential cmake ninja-build pkg-config \
         libeigen3-dev libopencv-dev libopencv-contrib-dev \
-        libtomlplusplus-dev nlohmann-json3-dev libcli11-dev libassimp-dev \
+        libtomlplusplus-dev nlohmann-json3-dev libcli11-dev libassimp-dev libapriltag-dev \
         libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri \
         libgtest-dev libgmock-dev libbenchmark-dev \
         clang-format clang-tidy cppcheck
@@ -54,7 +54,9 @@ run: deps
 
 bench: deps
 	$(MAKE) --no-print-directory build
-	@for b in $(BUILD)/bin/bench_*; do [ -x "$$b" ] && "$$b" || exit 1; done
+	$(BUILD)/bin/bench_pipeline
+	$(OSTD) bench accuracy --config $(CONFIG) --plot $(BUILD)/accuracy.png
+	$(OSTD) bench tracking --config $(CONFIG)
 
 lint: deps $(BUILD)/build.ninja
 	@files=$$(git ls-files '*.cpp' '*.hpp'); \

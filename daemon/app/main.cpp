@@ -3,6 +3,11 @@
 
 #include <CLI/CLI.hpp>
 
+#include "daemon/app/bench_command.hpp"
+#include "daemon/app/calibrate_camera_command.hpp"
+#include "daemon/app/calibrate_eye_command.hpp"
+#include "daemon/app/calibrate_spaam_command.hpp"
+#include "daemon/app/calibration_commands.hpp"
 #include "daemon/app/commands.hpp"
 #include "daemon/app/session.hpp"
 
@@ -56,6 +61,18 @@ int main(int argc, char** argv) {
       ->required();
   cmd_render->add_option("--out", render.out, "PNG file to write")->required();
 
+  // These subcommands register themselves and run from CLI11's callback, which sets the
+  // exit status here.
+  int status = -1;
+  CLI::App* cmd_calibrate = app.add_subcommand(
+      "calibrate", "Calibrate the camera, the eye←camera geometry, or a human eye (SPAAM)");
+  cmd_calibrate->require_subcommand(1);
+  ostd::app::add_calibrate_camera_command(*cmd_calibrate, status);
+  ostd::app::add_calibrate_eye_command(*cmd_calibrate, status);
+  ostd::app::add_calibrate_spaam_command(*cmd_calibrate, status);
+  ostd::app::add_calibration_commands(app, status);
+  ostd::app::add_bench_commands(app, status);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -64,6 +81,7 @@ int main(int argc, char** argv) {
     return status == 0 ? 0 : 2;
   }
 
+  if (status >= 0) return status;
   if (*cmd_run) {
     if (!run_input.empty()) run.input = run_input;
     if (run_frames >= 0) run.frames = run_frames;
