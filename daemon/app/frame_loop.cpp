@@ -2,6 +2,7 @@
 
 #include <array>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <memory>
 #include <optional>
@@ -31,7 +32,7 @@ class LatencyHistogram {
   }
   int64_t percentile(double q) const {
     if (count_ == 0) return 0;
-    const auto target = static_cast<uint64_t>(q * static_cast<double>(count_) + 0.5);
+    const auto target = static_cast<uint64_t>(std::llround(q * static_cast<double>(count_)));
     uint64_t seen = 0;
     for (std::size_t i = 0; i < bins_.size(); ++i) {
       seen += bins_[i];

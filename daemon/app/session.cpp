@@ -26,7 +26,7 @@ T value_or_throw(config::Parsed<T>&& parsed) {
 }  // namespace
 
 std::filesystem::path default_config_path() {
-  const std::filesystem::path installed = "/etc/ostd/ostd.toml";
+  std::filesystem::path installed = "/etc/ostd/ostd.toml";
   std::error_code ec;
   if (std::filesystem::exists(installed, ec)) return installed;
   return "config/ostd.toml";

@@ -64,10 +64,11 @@ class OpenCvDefault {
       : dictionary_(tracking::dictionary_by_name(kDictionary)),
         parameters_(cv::aruco::DetectorParameters::create()),
         K_(sim.intrinsics[0], sim.intrinsics[1], sim.intrinsics[2], 0, sim.intrinsics[3],
-           sim.intrinsics[4], 0, 0, 1) {
-    const double h = side / 2;
-    object_ = {{-h, h, 0}, {h, h, 0}, {h, -h, 0}, {-h, -h, 0}};
-  }
+           sim.intrinsics[4], 0, 0, 1),
+        object_{{-side / 2, side / 2, 0},
+                {side / 2, side / 2, 0},
+                {side / 2, -side / 2, 0},
+                {-side / 2, -side / 2, 0}} {}
   Sample run(const cv::Mat& gray) {
     Sample s;
     const auto t0 = Clock::now();

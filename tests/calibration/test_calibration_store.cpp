@@ -420,7 +420,7 @@ TEST_F(Store, KillingTheWriterAtAnyPointNeverLeavesAnUnreadableCalibration) {
                             [&](const CalibrationRecord& c) { return same_record(c, now); }))
         << "after kill " << kills << ": the current file holds none of the committed ones";
     const StoreListing l = store.list();
-    ASSERT_TRUE(l.skipped.empty()) << l.skipped.front().message;
+    ASSERT_TRUE(l.skipped.empty()) << (l.skipped.empty() ? "" : l.skipped.front().message);
     ASSERT_FALSE(l.history.empty());
     for (const fs::path& d : {dir, dir / "history"}) {
       for (const std::string& name : names_in(d))

@@ -616,6 +616,11 @@ TEST(CameraCalibration, CommandCalibratesFromAFolderOfImages) {
                              HasSubstr("left out: view99-desk.png (board not found)"),
                              HasSubstr("view07.png"), HasSubstr("RMS reprojection error"),
                              HasSubstr("camera_matrix: fx 52"), HasSubstr("k1 -0.1")));
+  // Written through the store, with its RMS: a later calibration can be rolled back to it.
+  const calibration::StoreListing listing = calibration::CalibrationStore(out).list();
+  ASSERT_EQ(listing.history.size(), 1u);
+  EXPECT_EQ(listing.history.front().record.method, "camera-zhang-checkerboard");
+  EXPECT_TRUE(listing.history.front().record.rms_px.has_value());
   const model::Calibration c = load_calibration(out);
   const TruthCamera t = testing::webcam_truth();
   EXPECT_NEAR(c.camera.fx / t.K.fx, 1.0, kFocalTolerance);
@@ -687,8 +692,8 @@ TEST(CameraCalibration, CommandImportsRosIntrinsicsKeepingTheBase) {
   // later calibration can be rolled back to this one.
   const calibration::StoreListing listing = calibration::CalibrationStore(out).list();
   ASSERT_EQ(listing.history.size(), 1u);
-  EXPECT_EQ(listing.history.front().record.method, "camera-zhang-checkerboard");
-  EXPECT_TRUE(listing.history.front().record.rms_px.has_value());
+  EXPECT_EQ(listing.history.front().record.method, "camera-import-ros");
+  EXPECT_FALSE(listing.history.front().record.rms_px.has_value()) << "an import measures nothing";
   const model::Calibration c = load_calibration(out);
   EXPECT_EQ(c.camera.fx, 430.15);
   EXPECT_EQ(c.distortion.k1, -0.297);
