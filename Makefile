@@ -17,7 +17,7 @@ DEPS := build-essential cmake ninja-build pkg-config \
         libtomlplusplus-dev nlohmann-json3-dev libcli11-dev libassimp-dev libapriltag-dev \
         libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri \
         libgtest-dev libgmock-dev libbenchmark-dev \
-        clang-format clang-tidy cppcheck
+        clang-format clang-tidy cppcheck opencv-doc
 
 .PHONY: all build deps test run bench lint format clean
 

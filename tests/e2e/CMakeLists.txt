@@ -25,3 +25,12 @@ target_compile_definitions(test_hot_reload PRIVATE
   OSTD_TEST_TMP="${CMAKE_BINARY_DIR}/test-tmp")
 add_dependencies(test_hot_reload ostd)
 gtest_discover_tests(test_hot_reload DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 300)
+
+add_executable(test_real_images test_real_images.cpp ostd_process.cpp)
+target_link_libraries(test_real_images PRIVATE GTest::gtest_main ostd_calibration)
+target_compile_definitions(test_real_images PRIVATE
+  OSTD_BINARY="$<TARGET_FILE:ostd>"
+  OSTD_SOURCE_DIR="${OSTD_SOURCE_DIR}"
+  OSTD_TEST_TMP="${CMAKE_BINARY_DIR}/test-tmp")
+add_dependencies(test_real_images ostd)
+gtest_discover_tests(test_real_images DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 300)
