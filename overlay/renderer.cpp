@@ -128,6 +128,12 @@ struct Renderer::Impl {
     double bound_radius = 0.0;     // millimetres, before the pose's scale
   };
 
+  // An object with its depth in this frame, for the drawing order.
+  struct Ordered {
+    const GpuObject* object;
+    double depth_mm;
+  };
+
   explicit Impl(Display& d) : display(d) {}
 
   Display& display;
@@ -141,6 +147,7 @@ struct Renderer::Impl {
   GLint u_ambient = -1;
   GLint u_eye_marker = -1;
   std::vector<GpuObject> objects;
+  std::vector<Ordered> order;  // reused every frame, so drawing does not allocate
 
   void upload(const SceneObject& object);
   void draw_object(const GpuObject& object, const Eigen::Matrix4d& clip_from_marker,
@@ -289,11 +296,9 @@ void Renderer::draw(const DrawParams& params) {
   }
 
   // A depth range that just holds this frame's objects, for the best depth resolution.
-  struct Ordered {
-    const Impl::GpuObject* object;
-    double depth_mm;
-  };
-  std::vector<Ordered> order;
+  using Ordered = Impl::Ordered;
+  std::vector<Ordered>& order = impl_->order;
+  order.clear();
   double near_mm = std::numeric_limits<double>::infinity();
   double far_mm = -std::numeric_limits<double>::infinity();
   for (const auto& object : impl_->objects) {
