@@ -14,6 +14,8 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "daemon/common/aruco_dictionary.hpp"
+
 namespace ostd::calibration {
 
 namespace fs = std::filesystem;
@@ -66,26 +68,10 @@ std::optional<double> parse_positive_number(const std::string& s) {
   return v;
 }
 
-// OpenCV's predefined dictionaries in the order of cv::aruco::PREDEFINED_DICTIONARY_NAME:
-// the DICT_NxN_COUNT families first (ids 0–15), then these five.
-std::vector<std::string> dictionary_names() {
-  std::vector<std::string> names;
-  for (int bits = 4; bits <= 7; ++bits) {
-    for (const char* count : {"50", "100", "250", "1000"}) {
-      names.push_back("DICT_" + std::to_string(bits) + "X" + std::to_string(bits) + "_" + count);
-    }
-  }
-  for (const char* other : {"DICT_ARUCO_ORIGINAL", "DICT_APRILTAG_16h5", "DICT_APRILTAG_25h9",
-                            "DICT_APRILTAG_36h10", "DICT_APRILTAG_36h11"}) {
-    names.emplace_back(other);
-  }
-  return names;
-}
-
 cv::Ptr<cv::aruco::CharucoBoard> make_charuco(const BoardSpec& spec) {
   return cv::aruco::CharucoBoard::create(
       spec.cols, spec.rows, static_cast<float>(spec.square_mm), static_cast<float>(spec.marker_mm),
-      cv::aruco::getPredefinedDictionary(aruco_dictionary(spec.dictionary)));
+      cv::aruco::getPredefinedDictionary(aruco_dictionary_id(spec.dictionary)));
 }
 
 // The half-size of cornerSubPix's search window: large enough to average the noise over
@@ -267,14 +253,6 @@ std::vector<cv::Point3f> BoardSpec::corner_positions() const {
   return out;
 }
 
-int aruco_dictionary(const std::string& name) {
-  const std::vector<std::string> names = dictionary_names();
-  for (size_t i = 0; i < names.size(); ++i) {
-    if (names[i] == name) return static_cast<int>(i);
-  }
-  throw Error("unknown ArUco dictionary \"" + name + "\"; expected one of " + join(names));
-}
-
 BoardSpec parse_board_spec(const std::string& text) {
   const std::vector<std::string> parts = split(text, ':');
   const std::string kind = parts.front();
@@ -323,13 +301,13 @@ BoardSpec parse_board_spec(const std::string& text) {
   }
   spec.dictionary = parts[4];
   try {
-    aruco_dictionary(spec.dictionary);
+    aruco_dictionary_id(spec.dictionary);
   } catch (const Error& e) {
     fail(e.what());
   }
   const int markers = spec.cols * spec.rows / 2;
   const int available =
-      cv::aruco::getPredefinedDictionary(aruco_dictionary(spec.dictionary))->bytesList.rows;
+      cv::aruco::getPredefinedDictionary(aruco_dictionary_id(spec.dictionary))->bytesList.rows;
   if (markers > available) {
     fail("a " + parts[1] + " board has " + std::to_string(markers) + " markers but " +
          spec.dictionary + " only " + std::to_string(available));

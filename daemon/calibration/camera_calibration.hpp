@@ -45,10 +45,6 @@ struct BoardSpec {
 // `board "charuco:7x5:30": expected charuco:COLSxROWS:SQUARE_MM:MARKER_MM:DICT …`.
 BoardSpec parse_board_spec(const std::string& text);
 
-// OpenCV's id of an ArUco predefined dictionary by name; throws ostd::Error listing the
-// accepted names.
-int aruco_dictionary(const std::string& name);
-
 // The corners of one board found in one image, in matching order.
 struct BoardDetection {
   std::vector<cv::Point2f> image_points;   // pixels, refined to sub-pixel

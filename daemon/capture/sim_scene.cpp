@@ -8,40 +8,12 @@
 #include <Eigen/Dense>
 #include <opencv2/aruco.hpp>
 
+#include "daemon/common/aruco_dictionary.hpp"
 #include "daemon/common/error.hpp"
 
 namespace ostd::capture {
 
 namespace {
-
-struct NamedDictionary {
-  const char* name;
-  cv::aruco::PREDEFINED_DICTIONARY_NAME id;
-};
-
-constexpr NamedDictionary kDictionaries[] = {
-    {"DICT_4X4_50", cv::aruco::DICT_4X4_50},
-    {"DICT_4X4_100", cv::aruco::DICT_4X4_100},
-    {"DICT_4X4_250", cv::aruco::DICT_4X4_250},
-    {"DICT_4X4_1000", cv::aruco::DICT_4X4_1000},
-    {"DICT_5X5_50", cv::aruco::DICT_5X5_50},
-    {"DICT_5X5_100", cv::aruco::DICT_5X5_100},
-    {"DICT_5X5_250", cv::aruco::DICT_5X5_250},
-    {"DICT_5X5_1000", cv::aruco::DICT_5X5_1000},
-    {"DICT_6X6_50", cv::aruco::DICT_6X6_50},
-    {"DICT_6X6_100", cv::aruco::DICT_6X6_100},
-    {"DICT_6X6_250", cv::aruco::DICT_6X6_250},
-    {"DICT_6X6_1000", cv::aruco::DICT_6X6_1000},
-    {"DICT_7X7_50", cv::aruco::DICT_7X7_50},
-    {"DICT_7X7_100", cv::aruco::DICT_7X7_100},
-    {"DICT_7X7_250", cv::aruco::DICT_7X7_250},
-    {"DICT_7X7_1000", cv::aruco::DICT_7X7_1000},
-    {"DICT_ARUCO_ORIGINAL", cv::aruco::DICT_ARUCO_ORIGINAL},
-    {"DICT_APRILTAG_16h5", cv::aruco::DICT_APRILTAG_16h5},
-    {"DICT_APRILTAG_25h9", cv::aruco::DICT_APRILTAG_25h9},
-    {"DICT_APRILTAG_36h10", cv::aruco::DICT_APRILTAG_36h10},
-    {"DICT_APRILTAG_36h11", cv::aruco::DICT_APRILTAG_36h11},
-};
 
 // Quiet zone around the marker's black border, in cells. ArUco needs a light margin to
 // find the square's outline; two cells keep the plate's edge out of the corner
@@ -88,15 +60,6 @@ struct DistortionStep {
 };
 
 }  // namespace
-
-int aruco_dictionary_id(const std::string& name) {
-  for (const auto& d : kDictionaries) {
-    if (name == d.name) return d.id;
-  }
-  std::string names;
-  for (const auto& d : kDictionaries) names += std::string(names.empty() ? "" : ", ") + d.name;
-  throw Error("unknown ArUco dictionary \"" + name + "\"; expected one of " + names);
-}
 
 SimCamera SimCamera::from(const config::SimConfig& sim) {
   SimCamera c;

@@ -119,8 +119,4 @@ class SimScene {
   int supersampled_ = 0;
 };
 
-// OpenCV ArUco predefined dictionary by its config name ("DICT_4X4_50" …); throws
-// ostd::Error listing the accepted names.
-int aruco_dictionary_id(const std::string& name);
-
 }  // namespace ostd::capture

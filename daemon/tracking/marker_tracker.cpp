@@ -9,36 +9,12 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "daemon/common/aruco_dictionary.hpp"
 #include "daemon/common/clock.hpp"
 #include "daemon/common/error.hpp"
 
 namespace ostd::tracking {
 namespace {
-
-constexpr std::array<std::pair<const char*, cv::aruco::PREDEFINED_DICTIONARY_NAME>, 21>
-    kDictionaries = {{
-        {"DICT_4X4_50", cv::aruco::DICT_4X4_50},
-        {"DICT_4X4_100", cv::aruco::DICT_4X4_100},
-        {"DICT_4X4_250", cv::aruco::DICT_4X4_250},
-        {"DICT_4X4_1000", cv::aruco::DICT_4X4_1000},
-        {"DICT_5X5_50", cv::aruco::DICT_5X5_50},
-        {"DICT_5X5_100", cv::aruco::DICT_5X5_100},
-        {"DICT_5X5_250", cv::aruco::DICT_5X5_250},
-        {"DICT_5X5_1000", cv::aruco::DICT_5X5_1000},
-        {"DICT_6X6_50", cv::aruco::DICT_6X6_50},
-        {"DICT_6X6_100", cv::aruco::DICT_6X6_100},
-        {"DICT_6X6_250", cv::aruco::DICT_6X6_250},
-        {"DICT_6X6_1000", cv::aruco::DICT_6X6_1000},
-        {"DICT_7X7_50", cv::aruco::DICT_7X7_50},
-        {"DICT_7X7_100", cv::aruco::DICT_7X7_100},
-        {"DICT_7X7_250", cv::aruco::DICT_7X7_250},
-        {"DICT_7X7_1000", cv::aruco::DICT_7X7_1000},
-        {"DICT_ARUCO_ORIGINAL", cv::aruco::DICT_ARUCO_ORIGINAL},
-        {"DICT_APRILTAG_16h5", cv::aruco::DICT_APRILTAG_16h5},
-        {"DICT_APRILTAG_25h9", cv::aruco::DICT_APRILTAG_25h9},
-        {"DICT_APRILTAG_36h10", cv::aruco::DICT_APRILTAG_36h10},
-        {"DICT_APRILTAG_36h11", cv::aruco::DICT_APRILTAG_36h11},
-    }};
 
 // SOLVEPNP_IPPE_SQUARE requires this order, which is also ArUco's corner order
 // (top-left, top-right, bottom-right, bottom-left; marker y up, z towards the camera).
@@ -149,11 +125,7 @@ double MarkerTracker::reprojection_rms(const Eigen::Matrix4d& T_cam_marker,
 }
 
 cv::Ptr<cv::aruco::Dictionary> dictionary_by_name(const std::string& name) {
-  for (const auto& [known, id] : kDictionaries) {
-    if (name == known) return cv::aruco::getPredefinedDictionary(id);
-  }
-  throw Error("tracking.dictionary: \"" + name +
-              "\" is not an OpenCV ArUco predefined dictionary (e.g. DICT_4X4_50)");
+  return cv::aruco::getPredefinedDictionary(aruco_dictionary_id(name));
 }
 
 MarkerTracker::MarkerTracker(const config::TrackingConfig& tracking,

@@ -8,6 +8,8 @@
 #include <opencv2/aruco/charuco.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "daemon/common/aruco_dictionary.hpp"
+
 namespace ostd::calibration::testing {
 
 namespace {
@@ -92,7 +94,7 @@ BoardRenderer::BoardRenderer(const TruthCamera& camera, const BoardSpec& board)
     const cv::Ptr<cv::aruco::CharucoBoard> cb = cv::aruco::CharucoBoard::create(
         board.cols, board.rows, static_cast<float>(board.square_mm),
         static_cast<float>(board.marker_mm),
-        cv::aruco::getPredefinedDictionary(aruco_dictionary(board.dictionary)));
+        cv::aruco::getPredefinedDictionary(aruco_dictionary_id(board.dictionary)));
     const int cells = cb->dictionary->markerSize + 2;
     for (size_t m = 0; m < cb->objPoints.size(); ++m) {
       const std::vector<cv::Point3f>& c = cb->objPoints[m];

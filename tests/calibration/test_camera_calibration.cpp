@@ -37,6 +37,7 @@
 #include "daemon/calibration/calibration_report.hpp"
 #include "daemon/calibration/calibration_store.hpp"
 #include "daemon/calibration/camera_calibration.hpp"
+#include "daemon/common/aruco_dictionary.hpp"
 #include "daemon/common/error.hpp"
 #include "tests/calibration/board_views.hpp"
 
@@ -352,8 +353,8 @@ TEST(CameraCalibration, BadBoardSpecsAreRefusedNamingTheValueAndTheForm) {
   EXPECT_EQ(good.rows, 5);
   EXPECT_EQ(good.square_mm, 30.0);
   EXPECT_EQ(good.marker_mm, 22.5);
-  EXPECT_EQ(aruco_dictionary(good.dictionary), 5);  // cv::aruco::DICT_5X5_100
-  EXPECT_EQ(aruco_dictionary("DICT_APRILTAG_36h11"), 20);
+  EXPECT_EQ(aruco_dictionary_id(good.dictionary), 5);  // cv::aruco::DICT_5X5_100
+  EXPECT_EQ(aruco_dictionary_id("DICT_APRILTAG_36h11"), 20);
   EXPECT_EQ(parse_board_spec("checkerboard:9x6:25").corner_positions().size(), 54u);
   EXPECT_EQ(good.corner_positions().size(), 24u);
 }

@@ -14,6 +14,7 @@
 #include "daemon/capture/frame_source.hpp"
 #include "daemon/capture/sim_scene.hpp"
 #include "daemon/capture/sim_source.hpp"
+#include "daemon/common/aruco_dictionary.hpp"
 #include "daemon/common/error.hpp"
 
 namespace ostd::capture {

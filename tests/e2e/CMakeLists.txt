@@ -1,36 +1,20 @@
-add_executable(test_e2e test_cli.cpp ostd_process.cpp)
-target_link_libraries(test_e2e PRIVATE GTest::gtest_main ostd_opencv nlohmann_json::nlohmann_json)
-target_compile_definitions(test_e2e PRIVATE
+# Tests that drive the built ostd binary as a user would, through tests/e2e/ostd_process.
+add_library(ostd_e2e_process STATIC ostd_process.cpp)
+target_compile_definitions(ostd_e2e_process PRIVATE
   OSTD_BINARY="$<TARGET_FILE:ostd>"
   OSTD_SOURCE_DIR="${OSTD_SOURCE_DIR}"
   OSTD_TEST_TMP="${CMAKE_BINARY_DIR}/test-tmp")
-add_dependencies(test_e2e ostd)
-gtest_discover_tests(test_e2e DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 600)
 
-add_executable(test_render_cli test_render_cli.cpp ostd_process.cpp)
-target_link_libraries(test_render_cli PRIVATE GTest::gtest_main ostd_model ostd_opencv)
-target_compile_definitions(test_render_cli PRIVATE
-  OSTD_BINARY="$<TARGET_FILE:ostd>"
-  OSTD_SOURCE_DIR="${OSTD_SOURCE_DIR}"
-  OSTD_TEST_TMP="${CMAKE_BINARY_DIR}/test-tmp")
-add_dependencies(test_render_cli ostd)
-gtest_discover_tests(test_render_cli DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 300)
+# ostd_e2e_test(NAME TIMEOUT_S SOURCE LIBRARIES...)
+function(ostd_e2e_test name timeout source)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE GTest::gtest_main ostd_e2e_process ${ARGN})
+  add_dependencies(${name} ostd)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT ${timeout})
+endfunction()
 
+ostd_e2e_test(test_e2e 600 test_cli.cpp ostd_opencv nlohmann_json::nlohmann_json)
+ostd_e2e_test(test_render_cli 300 test_render_cli.cpp ostd_model ostd_opencv)
 # Hot reload of the calibration in a running `ostd run` (started in the background).
-add_executable(test_hot_reload test_hot_reload.cpp ostd_process.cpp)
-target_link_libraries(test_hot_reload PRIVATE GTest::gtest_main ostd_opencv)
-target_compile_definitions(test_hot_reload PRIVATE
-  OSTD_BINARY="$<TARGET_FILE:ostd>"
-  OSTD_SOURCE_DIR="${OSTD_SOURCE_DIR}"
-  OSTD_TEST_TMP="${CMAKE_BINARY_DIR}/test-tmp")
-add_dependencies(test_hot_reload ostd)
-gtest_discover_tests(test_hot_reload DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 300)
-
-add_executable(test_real_images test_real_images.cpp ostd_process.cpp)
-target_link_libraries(test_real_images PRIVATE GTest::gtest_main ostd_calibration)
-target_compile_definitions(test_real_images PRIVATE
-  OSTD_BINARY="$<TARGET_FILE:ostd>"
-  OSTD_SOURCE_DIR="${OSTD_SOURCE_DIR}"
-  OSTD_TEST_TMP="${CMAKE_BINARY_DIR}/test-tmp")
-add_dependencies(test_real_images ostd)
-gtest_discover_tests(test_real_images DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 300)
+ostd_e2e_test(test_hot_reload 300 test_hot_reload.cpp ostd_opencv)
+ostd_e2e_test(test_real_images 300 test_real_images.cpp ostd_calibration)
