@@ -57,6 +57,7 @@ bench: deps
 	$(BUILD)/bin/bench_pipeline
 	$(OSTD) bench accuracy --config $(CONFIG) --plot $(BUILD)/accuracy.png
 	$(OSTD) bench tracking --config $(CONFIG)
+	$(OSTD) bench soak --config $(CONFIG) --frames 3000
 
 lint: deps $(BUILD)/build.ninja
 	@files=$$(git ls-files '*.cpp' '*.hpp'); \

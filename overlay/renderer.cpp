@@ -5,6 +5,7 @@
 #include <GLES3/gl3.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -83,6 +84,12 @@ Eigen::Vector4d eye_of(const Eigen::Matrix<double, 3, 4>& P) {
 
 }  // namespace
 
+IndicatorRect indicator_rect(int display_height) {
+  const int size = std::max(kIndicatorMinPx,
+                            static_cast<int>(std::lround(kIndicatorHeightShare * display_height)));
+  return {size, size, size};
+}
+
 Eigen::Matrix4d clip_from_projection(const Eigen::Matrix<double, 3, 4>& P, int width, int height,
                                      double near_mm, double far_mm) {
   if (width <= 0 || height <= 0 || !(near_mm > 0.0) || !(far_mm > near_mm)) {
@@ -152,6 +159,8 @@ struct Renderer::Impl {
   void upload(const SceneObject& object);
   void draw_object(const GpuObject& object, const Eigen::Matrix4d& clip_from_marker,
                    float brightness) const;
+  void draw_case(const Eigen::Matrix<double, 3, 4>& P, float brightness);
+  void draw_indicator(TrackingState state, float brightness) const;
   void release() noexcept;
 };
 
@@ -287,21 +296,32 @@ void Renderer::draw(const DrawParams& params) {
   glClearColor(0.0f, 0.0f, 0.0f, 1.0f);
   glClearDepthf(1.0f);
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-  if (params.state == TrackingState::kLost || impl_->objects.empty()) return;
+  const auto brightness = static_cast<float>(std::clamp(params.brightness, 0.0, 1.0));
+  // With kLost nothing of the case is drawn, so a stale overlay never sits on the jaw in
+  // the wrong place.
+  if (params.state != TrackingState::kLost && !impl_->objects.empty()) {
+    const float case_brightness = params.state == TrackingState::kLowConfidence
+                                      ? brightness * static_cast<float>(kLowConfidenceIntensity)
+                                      : brightness;
+    impl_->draw_case(params.P_display_marker, case_brightness);
+  }
+  if (params.show_state_indicator) impl_->draw_indicator(params.state, brightness);
+  if (const GLenum error = glGetError(); error != GL_NO_ERROR) {
+    throw Error("renderer: drawing failed with GL error " + std::to_string(error));
+  }
+}
 
-  const Eigen::Matrix<double, 3, 4>& P = params.P_display_marker;
+void Renderer::Impl::draw_case(const Eigen::Matrix<double, 3, 4>& P, float brightness) {
   const double depth_scale = P.row(2).head<3>().norm();
   if (!P.allFinite() || !(depth_scale > 0.0)) {
     throw Error("renderer: P_display_marker has no depth row (not finite or zero) while tracking");
   }
 
   // A depth range that just holds this frame's objects, for the best depth resolution.
-  using Ordered = Impl::Ordered;
-  std::vector<Ordered>& order = impl_->order;
   order.clear();
   double near_mm = std::numeric_limits<double>::infinity();
   double far_mm = -std::numeric_limits<double>::infinity();
-  for (const auto& object : impl_->objects) {
+  for (const auto& object : objects) {
     const Eigen::Vector4d centre = object.T_marker_object * object.bound_centre.homogeneous();
     const double depth = P.row(2).dot(centre) / depth_scale;
     const double radius =
@@ -326,16 +346,15 @@ void Renderer::draw(const DrawParams& params) {
     return a.depth_mm > b.depth_mm;
   });
 
-  glUseProgram(impl_->program);
+  glUseProgram(program);
   const Eigen::Vector4f eye = eye_of(P).cast<float>();
-  glUniform4fv(impl_->u_eye_marker, 1, eye.data());
-  glUniform1f(impl_->u_ambient, kAmbient);
+  glUniform4fv(u_eye_marker, 1, eye.data());
+  glUniform1f(u_ambient, kAmbient);
   // No face culling: the y-flip in the clip matrix reverses every triangle's winding, and
   // case meshes come from CAD exports of either winding.
   glDisable(GL_CULL_FACE);
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LESS);
-  const auto brightness = static_cast<float>(std::clamp(params.brightness, 0.0, 1.0));
   for (const auto& [object, depth] : order) {
     if (object->rgba.w() >= 1.0f) {
       glDisable(GL_BLEND);
@@ -347,14 +366,25 @@ void Renderer::draw(const DrawParams& params) {
       glBlendFuncSeparate(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
       glDepthMask(GL_FALSE);
     }
-    impl_->draw_object(*object, clip_from_marker, brightness);
+    draw_object(*object, clip_from_marker, brightness);
   }
   glDepthMask(GL_TRUE);
   glDisable(GL_BLEND);
   glBindVertexArray(0);
-  if (const GLenum error = glGetError(); error != GL_NO_ERROR) {
-    throw Error("renderer: drawing failed with GL error " + std::to_string(error));
-  }
+}
+
+void Renderer::Impl::draw_indicator(TrackingState state, float brightness) const {
+  if (state == TrackingState::kTracking || !(brightness > 0.0f)) return;
+  const std::array<float, 3>& rgb = state == TrackingState::kLost ? kLostRgb : kLowConfidenceRgb;
+  const IndicatorRect rect = indicator_rect(display.height());
+  // A scissored clear fills exactly the square's pixels with one flat colour: no geometry
+  // or shader of its own, no lighting, and drawn last it stays visible over whatever the
+  // case put in the corner. GL's window rows count from the bottom.
+  glEnable(GL_SCISSOR_TEST);
+  glScissor(rect.column, display.height() - rect.row - rect.size, rect.size, rect.size);
+  glClearColor(rgb[0] * brightness, rgb[1] * brightness, rgb[2] * brightness, 1.0f);
+  glClear(GL_COLOR_BUFFER_BIT);
+  glDisable(GL_SCISSOR_TEST);
 }
 
 }  // namespace ostd::overlay

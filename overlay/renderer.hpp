@@ -23,14 +23,49 @@ struct SceneObject {
   Eigen::Matrix4d T_marker_object = Eigen::Matrix4d::Identity();
 };
 
-enum class TrackingState { kTracking, kLost };
+// How far the frame's pose can be trusted, and so what the trainee sees. The two states
+// short of kTracking show a small indicator in the top-left corner, so an overlay that is
+// dim or missing reads as "tracking is unsure / lost" rather than as a broken box.
+enum class TrackingState {
+  kTracking,       // the case as it is, no indicator: a clean view
+  kLowConfidence,  // an ambiguous pose, a large reprojection error, one tiny marker, ...:
+                   // the case at kLowConfidenceIntensity, and an amber indicator
+  kLost,           // no pose: the case is not drawn, a red indicator is
+};
+
+// The case's intensity with kLowConfidence, relative to kTracking. Dimmed rather than
+// hidden: a pose that is probably right is still worth seeing, and a confidence that
+// flickers at the threshold then does not make the overlay blink. Dim enough that the
+// real jaw visibly dominates, so the trainee does not cut by a pose that may be off.
+inline constexpr double kLowConfidenceIntensity = 0.5;
+
+// The state indicator: a filled square in the top-left corner, this share of the
+// display's height on a side (10 px on the 430×240 microdisplay) but never smaller than
+// kIndicatorMinPx, so it stays easy to see without covering much of the view, and inset
+// by its own size from both edges, so it reads as a mark of its own rather than as a lit
+// border. Its colours are flat (unlit), times DrawParams::brightness like the case's;
+// amber and red for their everyday meanings, caution and stop.
+inline constexpr double kIndicatorHeightShare = 0.04;
+inline constexpr int kIndicatorMinPx = 6;
+inline constexpr std::array<float, 3> kLowConfidenceRgb = {1.0f, 0.75f, 0.0f};  // amber
+inline constexpr std::array<float, 3> kLostRgb = {1.0f, 0.0f, 0.0f};            // red
+
+// The indicator's square in read_pixels' coordinates (top row first). Exposed for tests.
+struct IndicatorRect {
+  int column = 0;  // left edge
+  int row = 0;     // top edge
+  int size = 0;    // width and height in pixels
+};
+IndicatorRect indicator_rect(int display_height);
 
 struct DrawParams {
   // display pixels ← marker mm; its third row gives the depth in millimetres up to the
   // positive scale of its rotation part.
   Eigen::Matrix<double, 3, 4> P_display_marker = Eigen::Matrix<double, 3, 4>::Zero();
-  TrackingState state = TrackingState::kLost;  // kLost: nothing of the case is drawn
+  TrackingState state = TrackingState::kLost;  // kLost: no case, the red indicator
   double brightness = 1.0;                     // 0..1, multiplies every colour
+  // false: no state indicator in any state (e.g. for recording clean pictures).
+  bool show_state_indicator = true;
 };
 
 class Renderer {

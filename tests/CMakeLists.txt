@@ -5,6 +5,7 @@ include(GoogleTest)
 set(OSTD_SOURCE_DIR ${PROJECT_SOURCE_DIR})
 
 add_subdirectory(generators)   # programs that make the project's own fixtures
+add_subdirectory(common)
 add_subdirectory(model)
 add_subdirectory(calibration)
 add_subdirectory(config)

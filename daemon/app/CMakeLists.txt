@@ -6,6 +6,7 @@ add_library(ostd_app
   calibration_commands.cpp
   calibration_watcher.cpp
   check_config_command.cpp
+  daemon_pipeline.cpp
   frame_loop.cpp
   latency_stats.cpp
   output_devices.cpp
@@ -13,6 +14,7 @@ add_library(ostd_app
   render_command.cpp
   run_command.cpp
   session.cpp
+  soak_benchmark.cpp
   track_command.cpp)
 target_link_libraries(ostd_app
   PRIVATE ostd_bench

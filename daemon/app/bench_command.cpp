@@ -8,6 +8,7 @@
 #include <opencv2/core.hpp>
 
 #include "daemon/app/session.hpp"
+#include "daemon/app/soak_benchmark.hpp"
 #include "daemon/bench/accuracy_experiment.hpp"
 #include "daemon/bench/tracking_benchmark.hpp"
 #include "daemon/calibration/calibration_file.hpp"
@@ -68,6 +69,13 @@ int bench_tracking(const BenchArgs& args) {
   });
 }
 
+int bench_soak(const SoakOptions& options) {
+  return guarded("soak", [&] {
+    print_soak_report(std::cout, run_soak_benchmark(options));
+    std::cout.flush();
+  });
+}
+
 }  // namespace
 
 void add_bench_commands(CLI::App& app, int& status) {
@@ -90,6 +98,20 @@ void add_bench_commands(CLI::App& app, int& status) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   speed->callback([args, &status] { status = bench_tracking(*args); });
+
+  // Its own options: its --frames default differs from `tracking`'s.
+  auto soak_args = std::make_shared<SoakOptions>();
+  soak_args->config = default_config_path();
+  CLI::App* soak = bench->add_subcommand(
+      "soak", "The pipeline of ostd run on the looping sim: camera, unpaced: RSS over time");
+  soak->add_option("--config", soak_args->config, "Configuration file")->capture_default_str();
+  soak->add_option("--frames", soak_args->frames, "Frames to run")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  soak->add_option("--every", soak_args->every, "Sample the RSS every K frames")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  soak->callback([soak_args, &status] { status = bench_soak(*soak_args); });
 }
 
 }  // namespace ostd::app

@@ -6,8 +6,8 @@
 
 namespace ostd::app {
 
-// Registers `bench` with its two subcommands on `app`; the one that runs sets `status`
-// to its exit status (0 success, 1 a problem with the input).
+// Registers `bench` with its subcommands (accuracy, tracking, soak) on `app`; the one that runs
+// sets `status` to its exit status (0 success, 1 a problem with the input).
 void add_bench_commands(CLI::App& app, int& status);
 
 }  // namespace ostd::app

@@ -102,8 +102,13 @@ bool CalibrationWatcher::changed() {
 }
 
 CalibrationReloader::CalibrationReloader(std::filesystem::path file,
-                                         config::TrackingConfig tracking, std::ostream& log)
-    : file_(std::move(file)), watcher_(file_), tracking_(std::move(tracking)), log_(log) {}
+                                         config::TrackingConfig tracking, std::ostream& log,
+                                         std::vector<config::LayoutMarker> layout)
+    : file_(std::move(file)),
+      watcher_(file_),
+      tracking_(std::move(tracking)),
+      layout_(std::move(layout)),
+      log_(log) {}
 
 std::optional<CalibrationUpdate> CalibrationReloader::poll(const model::Calibration& in_use) {
   const bool first = std::exchange(first_, false);
@@ -152,7 +157,8 @@ std::optional<CalibrationUpdate> CalibrationReloader::poll(const model::Calibrat
   if (!same_camera_model(c, in_use)) {
     // MarkerTracker holds the intrinsics it was built with; a new camera model needs a new one.
     try {
-      update.tracker = std::make_unique<tracking::MarkerTracker>(tracking_, c.camera, c.distortion);
+      update.tracker = std::make_unique<tracking::MarkerTracker>(
+          tracking_, c.camera, c.distortion, tracking::tracker_options(tracking_), layout_);
     } catch (const Error& e) {
       return refuse(e.what());
     }

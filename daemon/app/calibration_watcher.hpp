@@ -8,8 +8,10 @@
 #include <memory>
 #include <optional>
 #include <ostream>
+#include <vector>
 
 #include "daemon/calibration/calibration_file.hpp"
+#include "daemon/config/case.hpp"
 #include "daemon/config/config.hpp"
 #include "daemon/model/calibration.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
@@ -65,8 +67,10 @@ struct CalibrationUpdate {
 // needs a restart), so a calibration that differs in them is refused too.
 class CalibrationReloader {
  public:
+  // `tracking` and `layout` build the tracker a new camera model needs (as the daemon's
+  // own tracker was built).
   CalibrationReloader(std::filesystem::path file, config::TrackingConfig tracking,
-                      std::ostream& log);
+                      std::ostream& log, std::vector<config::LayoutMarker> layout = {});
 
   // Once per frame, with the calibration in use. The first call also checks the file
   // once, so that a change made between the daemon's start-up load and the watch being
@@ -77,6 +81,7 @@ class CalibrationReloader {
   std::filesystem::path file_;
   CalibrationWatcher watcher_;
   config::TrackingConfig tracking_;
+  std::vector<config::LayoutMarker> layout_;
   std::ostream& log_;
   bool first_ = true;
   bool refused_last_ = false;

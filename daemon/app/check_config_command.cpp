@@ -41,7 +41,7 @@ int check_config_command(const std::filesystem::path& file) {
               << ": calibration: " << e.what() << '\n';
     ++problems;
   }
-  config::Parsed<config::Case> c = config::parse_case_file(cfg.case_file);
+  config::Parsed<config::Case> c = config::parse_case_file(cfg.case_file, cfg.tracking.dictionary);
   for (const config::Diagnostic& d : c.problems) {
     std::cout << d.to_string() << '\n';
     ++problems;

@@ -17,6 +17,7 @@
 #include "daemon/app/latency_stats.hpp"
 #include "daemon/common/clock.hpp"
 #include "daemon/common/error.hpp"
+#include "daemon/tracking/pose_filter.hpp"
 
 namespace ostd::app {
 namespace {
@@ -48,22 +49,39 @@ class LatencyHistogram {
   uint64_t count_ = 0;
 };
 
+// A pose fitted worse than this is drawn as unsure: sub-pixel corners of a marker that
+// is really there fit within a few tenths of a pixel.
+constexpr double kLowConfidencePx = 0.5;
+// Weight of a new frame in the running latency estimate used for prediction: about the
+// last ten frames, so a change of load is followed within a third of a second.
+constexpr double kLatencyWeight = 0.1;
+
 double ms(int64_t us) {
   return static_cast<double>(us) / 1000.0;
 }
 
-void print_status(std::ostream& out, double interval_s, uint64_t frames, uint64_t tracked,
-                  uint64_t dropped, Stages& stages) {
+struct IntervalCounts {
+  uint64_t frames = 0;
+  uint64_t tracked = 0;
+  uint64_t low_confidence = 0;
+};
+
+void print_status(std::ostream& out, double interval_s, const IntervalCounts& n, uint64_t dropped,
+                  Stages& stages) {
+  const char* state = "lost";
+  if (n.tracked > 0) state = n.low_confidence * 2 > n.tracked ? "low confidence" : "tracking";
   char line[512];
-  std::snprintf(line, sizeof line,
-                "ostd: %.1f fps | %s %llu/%llu | latency p50 %.1f ms p99 %.1f ms | detect %.2f "
-                "pose %.2f render %.2f present %.2f ms | dropped %llu",
-                static_cast<double>(frames) / interval_s, tracked > 0 ? "tracking" : "lost",
-                static_cast<unsigned long long>(tracked), static_cast<unsigned long long>(frames),
-                ms(stages.latency.percentile(0.5)), ms(stages.latency.percentile(0.99)),
-                ms(stages.detect.percentile(0.5)), ms(stages.pose.percentile(0.5)),
-                ms(stages.render.percentile(0.5)), ms(stages.present.percentile(0.5)),
-                static_cast<unsigned long long>(dropped));
+  std::snprintf(
+      line, sizeof line,
+      "ostd: %.1f fps | %s %llu/%llu (low confidence %llu) | latency p50 %.1f ms p99 "
+      "%.1f ms | detect %.2f pose %.2f filter %.2f render %.2f present %.2f ms | "
+      "dropped %llu",
+      static_cast<double>(n.frames) / interval_s, state, static_cast<unsigned long long>(n.tracked),
+      static_cast<unsigned long long>(n.frames), static_cast<unsigned long long>(n.low_confidence),
+      ms(stages.latency.percentile(0.5)), ms(stages.latency.percentile(0.99)),
+      ms(stages.detect.percentile(0.5)), ms(stages.pose.percentile(0.5)),
+      ms(stages.filter.percentile(0.5)), ms(stages.render.percentile(0.5)),
+      ms(stages.present.percentile(0.5)), static_cast<unsigned long long>(dropped));
   out << line << std::endl;
 }
 
@@ -106,8 +124,9 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
   const int64_t t_start = monotonic_us();
   int64_t t_status = t_start;
   int64_t t_next_frame = t_start;
-  uint64_t interval_frames = 0;
-  uint64_t interval_tracked = 0;
+  IntervalCounts interval;
+  tracking::PoseFilter filter(tracking::filter_options(options.filter));
+  double latency_estimate_us = 0;  // running capture → presented latency, for prediction
 
   display.make_current();
   while (!stop.load(std::memory_order_relaxed)) {
@@ -146,13 +165,23 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     stages.detect.add(tracked.detect_us);
     stages.pose.add(tracked.pose_us);
 
-    const int64_t t_render = monotonic_us();
+    // The filtered pose, predicted to when this frame will be on the display: an optical
+    // see-through display shows the real jaw without delay, so the overlay must be drawn
+    // where the jaw will be, not where it was at the capture.
+    const int64_t t_filter = monotonic_us();
     overlay::DrawParams params;
     params.brightness = options.brightness;
     if (tracked.detected) {
-      params.state = overlay::TrackingState::kTracking;
-      params.P_display_marker = model::display_projection(calibration, tracked.T_cam_marker);
+      filter.update(tracked.T_cam_marker, frame->t_capture_us);
+      const auto shown_at = frame->t_capture_us + static_cast<int64_t>(latency_estimate_us);
+      const Eigen::Matrix4d T_cam_marker = filter.predict(shown_at);
+      const bool unsure = tracked.ambiguous || tracked.reprojection_error_px > kLowConfidencePx;
+      params.state =
+          unsure ? overlay::TrackingState::kLowConfidence : overlay::TrackingState::kTracking;
+      params.P_display_marker = model::display_projection(calibration, T_cam_marker);
     }
+    const int64_t t_render = monotonic_us();
+    stages.filter.add(t_render - t_filter);
     renderer.draw(params);
     const int64_t t_present = monotonic_us();
     stages.render.add(t_present - t_render);
@@ -162,25 +191,37 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     const int64_t latency = t_shown - frame->t_capture_us;
     stages.latency.add(latency);
     histogram->add(latency);
+    latency_estimate_us =
+        summary.frames == 0
+            ? static_cast<double>(latency)
+            : latency_estimate_us + kLatencyWeight * (latency - latency_estimate_us);
 
     ++summary.frames;
-    ++interval_frames;
+    ++interval.frames;
     if (tracked.detected) {
       ++summary.tracked;
-      ++interval_tracked;
+      ++interval.tracked;
+      if (params.state == overlay::TrackingState::kLowConfidence) {
+        ++summary.low_confidence;
+        ++interval.low_confidence;
+      }
     }
     if (!options.png.empty() && options.png_every > 0 &&
         summary.frames % static_cast<uint64_t>(options.png_every) == 0) {
       write_png_atomically(options.png, display.read_pixels());
     }
 
+    if (options.after_frame) {
+      summary.dropped = source.dropped();
+      options.after_frame(summary);
+    }
+
     const int64_t now = monotonic_us();
     if (options.status != nullptr && now - t_status >= status_period_us) {
-      print_status(*options.status, static_cast<double>(now - t_status) / 1e6, interval_frames,
-                   interval_tracked, source.dropped(), stages);
+      print_status(*options.status, static_cast<double>(now - t_status) / 1e6, interval,
+                   source.dropped(), stages);
       stages.clear();
-      interval_frames = 0;
-      interval_tracked = 0;
+      interval = {};
       t_status = now;
     }
   }

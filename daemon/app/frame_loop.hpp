@@ -1,13 +1,15 @@
 #pragma once
-// The daemon's one loop: capture → detect → pose → calibrated projection → render →
-// present → status. The capture timestamp of each frame travels with it to the moment
-// of presentation, so the latency in the status line is measured, not estimated.
+// The daemon's one loop: capture → detect → pose → filter and prediction → calibrated
+// projection → render → present → status. The capture timestamp of each frame travels with it to
+// the moment of presentation, so the latency in the status line is measured, not estimated.
 #include <atomic>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <ostream>
 
 #include "daemon/capture/frame_source.hpp"
+#include "daemon/config/config.hpp"
 #include "daemon/model/calibration.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
 #include "overlay/display.hpp"
@@ -16,6 +18,7 @@
 namespace ostd::app {
 
 class CalibrationReloader;
+struct LoopSummary;
 
 struct LoopOptions {
   int frames = 0;                  // stop after this many frames; 0 = until stopped
@@ -26,17 +29,22 @@ struct LoopOptions {
   std::filesystem::path png;  // empty: no picture written
   int png_every = 0;          // 0: only the last frame, at the end
   double brightness = 1.0;
+  config::FilterConfig filter;     // pose smoothing and prediction to display time
   std::ostream* status = nullptr;  // status lines go here (stderr in the daemon)
   // When set, asked once per frame, before the capture, whether the calibration file
   // changed; a new calibration is drawn with from that frame on (and a new tracker is
   // used when its intrinsics changed). The loop never stops for a refused file.
   CalibrationReloader* calibration_reloader = nullptr;
+  // When set, called after every presented frame with the counts so far (the soak
+  // benchmark samples the process's memory from it).
+  std::function<void(const LoopSummary&)> after_frame;
 };
 
 struct LoopSummary {
   uint64_t frames = 0;
-  uint64_t tracked = 0;
-  uint64_t dropped = 0;  // frames the source skipped to stay on the newest one
+  uint64_t tracked = 0;         // frames with a pose drawn (low_confidence included)
+  uint64_t low_confidence = 0;  // of them, drawn as unsure (see overlay::TrackingState)
+  uint64_t dropped = 0;         // frames the source skipped to stay on the newest one
   int64_t latency_p50_us = 0;
   int64_t latency_p99_us = 0;
   double seconds = 0.0;

@@ -27,11 +27,12 @@ struct Stages {
   Samples wait;     // waiting for the source to hand out a frame
   Samples detect;   // marker detection and corner refinement
   Samples pose;     // solvePnP
+  Samples filter;   // pose filter and prediction
   Samples render;   // projection and GL drawing
   Samples present;  // handing the picture to the display
   Samples latency;  // capture timestamp → presented, the figure an OST display lives by
   void clear() {
-    for (Samples* s : {&wait, &detect, &pose, &render, &present, &latency}) s->clear();
+    for (Samples* s : {&wait, &detect, &pose, &filter, &render, &present, &latency}) s->clear();
   }
 };
 

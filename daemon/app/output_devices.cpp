@@ -7,7 +7,8 @@
 namespace ostd::app {
 
 std::unique_ptr<capture::FrameSource> open_camera(const config::Config& cfg,
-                                                  const model::Calibration& calibration) {
+                                                  const model::Calibration& calibration,
+                                                  const std::vector<config::LayoutMarker>& layout) {
   if (cfg.camera.width != calibration.image_width ||
       cfg.camera.height != calibration.image_height) {
     throw Error(cfg.file.string() + ": camera.width × camera.height is " +
@@ -17,7 +18,7 @@ std::unique_ptr<capture::FrameSource> open_camera(const config::Config& cfg,
                 std::to_string(calibration.image_height) +
                 "; recalibrate the camera or set the resolution it was calibrated at");
   }
-  return capture::open_source(cfg.camera.source, cfg.camera, cfg.sim, cfg.tracking);
+  return capture::open_source(cfg.camera.source, cfg.camera, cfg.sim, cfg.tracking, layout);
 }
 
 std::unique_ptr<overlay::Display> open_display(const config::DisplayConfig& display,

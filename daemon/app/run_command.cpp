@@ -1,14 +1,15 @@
 #include <csignal>
 #include <iostream>
+#include <optional>
+#include <string>
 
 #include <opencv2/core.hpp>
 
-#include "daemon/app/calibration_watcher.hpp"
 #include "daemon/app/commands.hpp"
-#include "daemon/app/frame_loop.hpp"
-#include "daemon/app/output_devices.hpp"
+#include "daemon/app/daemon_pipeline.hpp"
 #include "daemon/app/session.hpp"
 #include "daemon/common/error.hpp"
+#include "daemon/common/process_memory.hpp"
 
 namespace ostd::app {
 namespace {
@@ -39,41 +40,31 @@ int run_command(const RunArgs& args) {
     if (args.frames) cfg.run.frames = *args.frames;
     if (args.png) cfg.display.png = *args.png;
 
-    // Right after the load, so that a calibration replaced while the camera and the
-    // display open is noticed (its first poll compares the file with what was loaded).
-    CalibrationReloader reloader(cfg.calibration_file, cfg.tracking, std::cerr);
-
-    std::unique_ptr<capture::FrameSource> source = open_camera(cfg, session.calibration);
-    tracking::MarkerTracker tracker(cfg.tracking, session.calibration.camera,
-                                    session.calibration.distortion);
-    std::unique_ptr<overlay::Display> display = open_display(cfg.display, session.calibration);
-    overlay::Renderer renderer(*display, session.scene);
-
-    std::cerr << "ostd: config " << cfg.file.string() << " | source " << source->describe()
+    DaemonPipeline p(session, std::cerr);
+    std::cerr << "ostd: config " << cfg.file.string() << " | source " << p.source->describe()
               << " | calibration " << cfg.calibration_file.string() << " | case \""
-              << session.case_description.name << "\" (" << session.scene.size()
-              << " objects) | display " << display->describe() << std::endl;
-
-    LoopOptions options;
-    options.frames = cfg.run.frames;
-    options.status_interval_s = cfg.run.status_interval_s;
-    options.pace_fps = cfg.camera.fps;
-    options.png = cfg.display.png;
-    options.png_every = cfg.display.png_every;
-    options.brightness = cfg.display.brightness;
-    options.status = &std::cerr;
-    options.calibration_reloader = &reloader;
+              << session.case_description.name << "\" (" << session.scene.size() << " objects, "
+              << (session.case_description.markers.empty()
+                      ? std::string("one marker")
+                      : std::to_string(session.case_description.markers.size()) +
+                            " markers in a layout")
+              << ") | display " << p.display->describe() << std::endl;
 
     install_stop_handlers();
-    const LoopSummary s =
-        run_frame_loop(*source, tracker, session.calibration, *display, renderer, options, g_stop);
+    const LoopSummary s = run_frame_loop(*p.source, p.tracker, session.calibration, *p.display,
+                                         p.renderer, loop_options(cfg, p, &std::cerr), g_stop);
 
     const double tracked_pct =
         s.frames > 0 ? 100.0 * static_cast<double>(s.tracked) / static_cast<double>(s.frames) : 0.0;
     std::cerr << "ostd: stopped after " << s.frames << " frames in " << s.seconds << " s | tracked "
-              << s.tracked << " (" << tracked_pct << " %) | latency p50 "
-              << static_cast<double>(s.latency_p50_us) / 1000.0 << " ms p99 "
+              << s.tracked << " (" << tracked_pct << " %, low confidence " << s.low_confidence
+              << ") | latency p50 " << static_cast<double>(s.latency_p50_us) / 1000.0 << " ms p99 "
               << static_cast<double>(s.latency_p99_us) / 1000.0 << " ms | dropped " << s.dropped;
+    // The journal keeps the daemon's peak memory of every run: the first place to look
+    // when a box starts to swap.
+    if (const std::optional<ProcessMemory> m = try_read_process_memory()) {
+      std::cerr << " | peak RSS " << m->peak_rss_bytes / (1024 * 1024) << " MiB";
+    }
     if (!cfg.display.png.empty()) std::cerr << " | picture " << cfg.display.png.string();
     std::cerr << std::endl;
     return 0;

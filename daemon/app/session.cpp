@@ -36,8 +36,8 @@ config::Config load_config(const std::filesystem::path& file) {
   return value_or_throw(config::parse_config_file(file));
 }
 
-config::Case load_case(const std::filesystem::path& file) {
-  return value_or_throw(config::parse_case_file(file));
+config::Case load_case(const std::filesystem::path& file, std::string_view dictionary) {
+  return value_or_throw(config::parse_case_file(file, dictionary));
 }
 
 std::vector<overlay::SceneObject> load_scene(const config::Case& c) {
@@ -84,7 +84,8 @@ Session load_session(const std::filesystem::path& config_file) {
   Session session;
   session.config = load_config(config_file);
   session.calibration = load_calibration_or_last_good(session.config.calibration_file);
-  session.case_description = load_case(session.config.case_file);
+  session.case_description =
+      load_case(session.config.case_file, session.config.tracking.dictionary);
   session.scene = load_scene(session.case_description);
   return session;
 }

@@ -4,6 +4,7 @@
 // throws ostd::Error with every problem found, so nothing half-loaded is ever used.
 #include <filesystem>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "daemon/config/case.hpp"
@@ -18,7 +19,8 @@ namespace ostd::app {
 std::filesystem::path default_config_path();
 
 config::Config load_config(const std::filesystem::path& file);
-config::Case load_case(const std::filesystem::path& file);
+// `dictionary` (tracking.dictionary) bounds the ids of the case's marker layout.
+config::Case load_case(const std::filesystem::path& file, std::string_view dictionary = {});
 // The case's objects with their meshes loaded, ready for the renderer.
 std::vector<overlay::SceneObject> load_scene(const config::Case& c);
 

@@ -18,8 +18,11 @@ int track_command(const TrackArgs& args) {
     config::Config cfg = load_config(args.config);
     cfg.camera.source = args.input;
     const model::Calibration calibration = calibration::load_calibration(cfg.calibration_file);
-    std::unique_ptr<capture::FrameSource> source = open_camera(cfg, calibration);
-    tracking::MarkerTracker tracker(cfg.tracking, calibration.camera, calibration.distortion);
+    // The case's marker layout, not its meshes: tracking needs no GL.
+    const config::Case case_file = load_case(cfg.case_file, cfg.tracking.dictionary);
+    std::unique_ptr<capture::FrameSource> source = open_camera(cfg, calibration, case_file.markers);
+    tracking::MarkerTracker tracker(cfg.tracking, calibration.camera, calibration.distortion,
+                                    tracking::tracker_options(cfg.tracking), case_file.markers);
 
     for (int n = 0; args.frames == 0 || n < args.frames; ++n) {
       std::optional<capture::Frame> frame = source->next();
@@ -35,17 +38,19 @@ int track_command(const TrackArgs& args) {
         };
         if (r.detected) {
           line["marker_id"] = r.marker_id;
+          line["markers_used"] = r.markers_used;
           line["reprojection_error_px"] = r.reprojection_error_px;
+          line["ambiguous"] = r.ambiguous;
         }
         if (frame->T_cam_marker_truth) {
           line["T_cam_marker_truth"] = pose_to_json(*frame->T_cam_marker_truth);
         }
         std::cout << line.dump() << '\n';
       } else if (r.detected) {
-        std::cout << "frame " << frame->sequence << ": marker " << r.marker_id << " at ("
-                  << r.T_cam_marker(0, 3) << ", " << r.T_cam_marker(1, 3) << ", "
-                  << r.T_cam_marker(2, 3) << ") mm, reprojection " << r.reprojection_error_px
-                  << " px\n";
+        std::cout << "frame " << frame->sequence << ": marker " << r.marker_id << " (of "
+                  << r.markers_used << " used) at (" << r.T_cam_marker(0, 3) << ", "
+                  << r.T_cam_marker(1, 3) << ", " << r.T_cam_marker(2, 3) << ") mm, reprojection "
+                  << r.reprojection_error_px << " px" << (r.ambiguous ? ", ambiguous" : "") << '\n';
       } else {
         std::cout << "frame " << frame->sequence << ": no marker of the case\n";
       }

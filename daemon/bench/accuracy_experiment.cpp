@@ -36,6 +36,23 @@ std::array<Eigen::Vector3d, 4> marker_corners(double side) {
           Eigen::Vector3d(-h, -h, 0)};
 }
 
+// The spread of 3-D positions: the RMS over x, y, z of their standard deviations.
+struct Spread {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  Eigen::Vector3d sum_sq = Eigen::Vector3d::Zero();
+  int n = 0;
+  void add(const Eigen::Vector3d& p) {
+    sum += p;
+    sum_sq += p.cwiseProduct(p);
+    ++n;
+  }
+  double deviation() const {
+    if (n < 2) return 0;
+    const Eigen::Vector3d var = (sum_sq - sum.cwiseProduct(sum) / n) / (n - 1);
+    return std::sqrt(std::max(0.0, var.sum()));
+  }
+};
+
 // Runs one camera × condition. The sweep's positions are visited in the paper's order
 // (zero, left, back, right, back); each frame has its own noise draw.
 ConditionResult run_condition(const ExperimentOptions& o, const CameraSetup& camera,
@@ -120,23 +137,24 @@ ConditionResult run_condition(const ExperimentOptions& o, const CameraSetup& cam
     r.corner_y_mm.push_back(y);
   }
 
-  // Jitter: the marker still at the table's zero, a fresh noise draw per frame.
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  Eigen::Vector3d mean_sq = Eigen::Vector3d::Zero();
+  // Jitter: the marker still at the table's zero, a fresh noise draw per frame; raw, and
+  // through the pose filter at the camera's frame rate once it has settled (a third of
+  // the frames, at most one second).
+  tracking::PoseFilter filter(o.filter);
+  const int settle = std::min(o.jitter_frames / 3, static_cast<int>(o.fps));
+  const auto frame_us = static_cast<int64_t>(1e6 / o.fps);
+  Spread raw, filtered;
   for (int f = 0; f < o.jitter_frames; ++f) {
     sim.frame(0, condition, seed++, gray);
     const tracking::TrackResult t = tracker.track(gray);
     if (!t.detected) continue;
-    const Eigen::Vector3d p = t.T_cam_marker.topRightCorner<3, 1>();
-    mean += p;
-    mean_sq += p.cwiseProduct(p);
-    ++r.jitter_detected;
+    raw.add(t.T_cam_marker.topRightCorner<3, 1>());
+    const Eigen::Matrix4d smooth = filter.update(t.T_cam_marker, f * frame_us);
+    if (f >= settle) filtered.add(smooth.topRightCorner<3, 1>());
   }
-  if (r.jitter_detected > 1) {
-    const double n = r.jitter_detected;
-    const Eigen::Vector3d var = (mean_sq - mean.cwiseProduct(mean) / n) / (n - 1);
-    r.jitter_mm = std::sqrt(std::max(0.0, var.sum()));
-  }
+  r.jitter_detected = raw.n;
+  r.jitter_mm = raw.deviation();
+  r.jitter_filtered_mm = filtered.deviation();
   return r;
 }
 
@@ -180,6 +198,8 @@ ExperimentOptions default_experiment(const config::Config& config,
   o.cameras = {scaled_camera(config.sim, 640, 480), scaled_camera(config.sim, 1280, 720)};
   o.frames_per_step = quick ? 2 : config.sim.frames_per_step;
   o.jitter_frames = quick ? 12 : 100;
+  o.fps = config.camera.fps;
+  o.filter = tracking::filter_options(config.filter);
   return o;
 }
 
@@ -219,23 +239,24 @@ void print_accuracy_table(std::ostream& out, const ExperimentOptions& o,
       << tracking::to_string(o.tracker.refinement) << "; implant site (" << o.implant_site_mm.x()
       << ", " << o.implant_site_mm.y() << ", " << o.implant_site_mm.z() << ") mm\n";
   out << "errors against the rendered truth: mean p95 max; jitter = std-dev of the position "
-         "with the marker still (3-D); registration = implant site on the microdisplay\n";
-  std::snprintf(line, sizeof line, "%-9s %-13s %-9s %-17s %-17s %-17s %-9s %-8s %-9s %-8s\n",
+         "with the marker still (3-D), raw and after the pose filter; registration = implant "
+         "site on the microdisplay\n";
+  std::snprintf(line, sizeof line, "%-9s %-13s %-9s %-17s %-17s %-17s %-9s %-9s %-8s %-9s %-8s\n",
                 "camera", "condition", "detected", "lateral mm", "depth mm", "rotation deg",
-                "jitter mm", "reg p95", "reg p95", "corner");
+                "jitter mm", "jitter mm", "reg p95", "reg p95", "corner");
   out << line;
-  std::snprintf(line, sizeof line, "%-9s %-13s %-9s %-17s %-17s %-17s %-9s %-8s %-9s %-8s\n", "",
-                "", "", "mean p95 max", "mean p95 max", "mean p95 max", "", "disp px", "mm jaw",
-                "bias px");
+  std::snprintf(line, sizeof line, "%-9s %-13s %-9s %-17s %-17s %-17s %-9s %-9s %-8s %-9s %-8s\n",
+                "", "", "", "mean p95 max", "mean p95 max", "mean p95 max", "raw", "filtered",
+                "disp px", "mm jaw", "bias px");
   out << line;
   for (const ConditionResult& r : rows) {
     const std::string det = std::to_string(r.detected) + "/" + std::to_string(r.frames);
-    std::snprintf(line, sizeof line, "%-9s %-13s %-9s %-17s %-17s %-17s %-9s %-8s %-9s %-8s\n",
+    std::snprintf(line, sizeof line, "%-9s %-13s %-9s %-17s %-17s %-17s %-9s %-9s %-8s %-9s %-8s\n",
                   r.camera.c_str(), r.condition.c_str(), det.c_str(),
                   triple(r.lateral_mm, 3).c_str(), triple(r.depth_mm, 3).c_str(),
                   triple(r.rotation_deg, 3).c_str(), fixed(r.jitter_mm, 4).c_str(),
-                  fixed(r.registration_px.p95, 3).c_str(), fixed(r.registration_mm.p95, 3).c_str(),
-                  fixed(r.corner_bias_px, 3).c_str());
+                  fixed(r.jitter_filtered_mm, 4).c_str(), fixed(r.registration_px.p95, 3).c_str(),
+                  fixed(r.registration_mm.p95, 3).c_str(), fixed(r.corner_bias_px, 3).c_str());
     out << line;
   }
   out << "goals at 640x480 (issue 4): lateral < 0.2 mm, depth < 1 mm, rotation < 0.3 deg, "

@@ -18,6 +18,7 @@
 #include "daemon/config/config.hpp"
 #include "daemon/model/calibration.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
+#include "daemon/tracking/pose_filter.hpp"
 
 namespace ostd::bench {
 
@@ -26,6 +27,8 @@ struct ExperimentOptions {
   config::TrackingConfig tracking;
   model::Calibration calibration;  // the display projection for the registration error
   tracking::TrackerOptions tracker;
+  tracking::PoseFilterOptions filter;  // for the filtered jitter, frames at camera.fps
+  double fps = 30.0;
   std::vector<ImageCondition> conditions;
   std::vector<CameraSetup> cameras;
   int frames_per_step = 15;  // frames at each table position (fresh noise each)
@@ -53,9 +56,10 @@ struct ConditionResult {
   int frames = 0;
   int detected = 0;
   Stats lateral_mm, depth_mm, rotation_deg;
-  Stats corner_px;            // refined corner to its true image, pixels
-  double corner_bias_px = 0;  // mean of that offset along the outward diagonal
-  double jitter_mm = 0;       // std-dev of the position, marker still (3-D, RMS of x y z)
+  Stats corner_px;                // refined corner to its true image, pixels
+  double corner_bias_px = 0;      // mean of that offset along the outward diagonal
+  double jitter_mm = 0;           // std-dev of the position, marker still (3-D, RMS of x y z)
+  double jitter_filtered_mm = 0;  // the same after the pose filter, once it has settled
   int jitter_detected = 0;
   Stats registration_px, registration_mm;  // implant site on the display / at the jaw
   // Fig. 8: per table position (mm), the mean error of corners A–D (the marker's

@@ -21,6 +21,7 @@
 #include "daemon/capture/sim_source.hpp"
 #include "daemon/common/error.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
+#include "daemon/tracking/pose_filter.hpp"
 
 namespace ostd::bench {
 namespace {
@@ -40,7 +41,7 @@ double us_since(Clock::time_point t0) {
 
 // One frame's outcome of a pipeline: stage times (µs) and the pose, if found.
 struct Sample {
-  double detect = 0, refine = 0, pose = 0;
+  double detect = 0, refine = 0, pose = 0, filter = 0;
   bool detected = false;
   Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
 };
@@ -171,14 +172,15 @@ StageStats stage_stats(std::vector<double> v) {
 
 struct Collector {
   PipelineResult result;
-  std::vector<double> convert, detect, refine, pose, total, lateral, depth, rotation;
+  std::vector<double> convert, detect, refine, pose, filter, total, lateral, depth, rotation;
   void add(double convert_us, const Sample& s, const Eigen::Matrix4d& truth) {
     ++result.frames;
     convert.push_back(convert_us);
     detect.push_back(s.detect);
     refine.push_back(s.refine);
     pose.push_back(s.pose);
-    total.push_back(convert_us + s.detect + s.refine + s.pose);
+    filter.push_back(s.filter);
+    total.push_back(convert_us + s.detect + s.refine + s.pose + s.filter);
     if (!s.detected) return;
     ++result.detected;
     const Eigen::Vector3d d = s.T.topRightCorner<3, 1>() - truth.topRightCorner<3, 1>();
@@ -192,6 +194,7 @@ struct Collector {
     result.detect = stage_stats(detect);
     result.refine = stage_stats(refine);
     result.pose = stage_stats(pose);
+    result.filter = stage_stats(filter);
     result.total = stage_stats(total);
     result.lateral_mm = stats_of(lateral);
     result.depth_mm = stats_of(depth);
@@ -215,6 +218,9 @@ TrackingBenchmarkOptions default_tracking_benchmark(const config::Config& config
   o.cameras = {scaled_camera(config.sim, 640, 480), scaled_camera(config.sim, 1280, 720)};
   o.condition = {"noise", config.sim.noise_sigma, config.sim.blur_sigma_px, 0.0, 1.0, 0.0};
   o.frames = frames;
+  o.tracker = tracking::tracker_options(config.tracking);
+  o.filter = tracking::filter_options(config.filter);
+  o.fps = config.camera.fps;
   return o;
 }
 
@@ -231,21 +237,36 @@ std::vector<PipelineResult> run_tracking_benchmark(const TrackingBenchmarkOption
   try {
     for (const CameraSetup& camera : o.cameras) {
       ConditionedSim sim(camera, tracking);
-      tracking::MarkerTracker ours(tracking, intrinsics_of(camera.sim), distortion_of(camera.sim));
-      tracking::TrackerOptions fast;
-      fast.roi_search = true;
-      fast.detect_scale = 0.5;
-      tracking::MarkerTracker ours_fast(tracking, intrinsics_of(camera.sim),
-                                        distortion_of(camera.sim), fast);
+      // The daemon's tracker as configured ([tracking] roi_search, detect_scale), and the
+      // same on whole frames at full size, to show what the search window and the reduced
+      // image buy.
+      tracking::MarkerTracker ours(tracking, intrinsics_of(camera.sim), distortion_of(camera.sim),
+                                   o.tracker);
+      tracking::TrackerOptions full_frame = o.tracker;
+      full_frame.roi_search = false;
+      full_frame.detect_scale = 1.0;
+      tracking::MarkerTracker ours_full(tracking, intrinsics_of(camera.sim),
+                                        distortion_of(camera.sim), full_frame);
+      tracking::PoseFilter filter(o.filter);
+      tracking::PoseFilter filter_full(o.filter);
+      int64_t t_frame_us = 0;  // the frames' capture times at the camera's rate
       OpenCvDefault opencv(camera.sim, o.marker_size_mm);
       AprilTag3 apriltag(camera.sim, o.marker_size_mm);
 
-      const auto tracker_run = [](tracking::MarkerTracker& t) {
-        return [&t](const cv::Mat& gray) {
+      const auto tracker_run = [&t_frame_us, &o](tracking::MarkerTracker& t,
+                                                 tracking::PoseFilter& f) {
+        return [&t, &f, &t_frame_us, &o](const cv::Mat& gray) {
           Sample s;
           const auto t0 = Clock::now();
           const tracking::TrackResult r = t.track(gray);
           const double total = us_since(t0);
+          // The daemon's next stage: the pose filter and its prediction to display time.
+          const auto t_filter = Clock::now();
+          if (r.detected) {
+            f.update(r.T_cam_marker, t_frame_us);
+            (void)f.predict(t_frame_us + static_cast<int64_t>(o.prediction_ms * 1000));
+          }
+          s.filter = us_since(t_filter);
           // The tracker's own clock has µs steps; the wall time of the call is split
           // in its proportions so that the stages add up to what the call cost.
           const double inner = static_cast<double>(r.detect_us + r.pose_us);
@@ -264,8 +285,8 @@ std::vector<PipelineResult> run_tracking_benchmark(const TrackingBenchmarkOption
         Collector collected;
       };
       std::vector<Pipeline> pipelines;
-      pipelines.push_back({"ostd", tracker_run(ours), {}});
-      pipelines.push_back({"ostd roi+half", tracker_run(ours_fast), {}});
+      pipelines.push_back({"ostd", tracker_run(ours, filter), {}});
+      pipelines.push_back({"ostd full-frame", tracker_run(ours_full, filter_full), {}});
       pipelines.push_back({"opencv-default", [&](const cv::Mat& g) { return opencv.run(g); }, {}});
       pipelines.push_back({"apriltag3", [&](const cv::Mat& g) { return apriltag.run(g); }, {}});
 
@@ -283,6 +304,7 @@ std::vector<PipelineResult> run_tracking_benchmark(const TrackingBenchmarkOption
         planes[1] = cv::Mat(gray.size(), CV_8U, cv::Scalar(128));
         cv::merge(planes, yuyv);
         const Eigen::Matrix4d truth = sim.pose(step);
+        t_frame_us = static_cast<int64_t>((n + warmup) * 1e6 / o.fps);
         for (Pipeline& p : pipelines) {
           const auto t0 = Clock::now();
           cv::cvtColor(yuyv, converted, cv::COLOR_YUV2GRAY_YUYV);
@@ -312,12 +334,14 @@ void print_tracking_table(std::ostream& out, const TrackingBenchmarkOptions& o,
       << " (one frame set for every pipeline), noise " << o.condition.noise_sigma << ", blur "
       << o.condition.defocus_sigma_px << " px, one thread; times in ms, p50/p99\n";
   char line[400];
-  std::snprintf(line, sizeof line, "%-9s %-15s %-9s %-13s %-13s %-13s %-13s %-13s %-8s %-8s %-8s\n",
-                "camera", "pipeline", "detected", "convert", "detect", "refine", "pose", "total",
+  std::snprintf(line, sizeof line,
+                "%-9s %-15s %-9s %-13s %-13s %-13s %-13s %-13s %-13s %-8s %-8s %-8s\n", "camera",
+                "pipeline", "detected", "convert", "detect", "refine", "pose", "filter", "total",
                 "lateral", "depth", "rotation");
   out << line;
-  std::snprintf(line, sizeof line, "%-9s %-15s %-9s %-13s %-13s %-13s %-13s %-13s %-8s %-8s %-8s\n",
-                "", "", "", "p50/p99", "p50/p99", "p50/p99", "p50/p99", "p50/p99", "mean mm",
+  std::snprintf(line, sizeof line,
+                "%-9s %-15s %-9s %-13s %-13s %-13s %-13s %-13s %-13s %-8s %-8s %-8s\n", "", "", "",
+                "p50/p99", "p50/p99", "p50/p99", "p50/p99", "p50/p99", "p50/p99", "mean mm",
                 "mean mm", "mean deg");
   out << line;
   const auto ms = [](const StageStats& s) {
@@ -326,10 +350,10 @@ void print_tracking_table(std::ostream& out, const TrackingBenchmarkOptions& o,
   for (const PipelineResult& r : rows) {
     const std::string det = std::to_string(r.detected) + "/" + std::to_string(r.frames);
     std::snprintf(line, sizeof line,
-                  "%-9s %-15s %-9s %-13s %-13s %-13s %-13s %-13s %-8s %-8s %-8s\n",
+                  "%-9s %-15s %-9s %-13s %-13s %-13s %-13s %-13s %-13s %-8s %-8s %-8s\n",
                   r.camera.c_str(), r.pipeline.c_str(), det.c_str(), ms(r.convert).c_str(),
                   ms(r.detect).c_str(), ms(r.refine).c_str(), ms(r.pose).c_str(),
-                  ms(r.total).c_str(), fixed(r.lateral_mm.mean, 3).c_str(),
+                  ms(r.filter).c_str(), ms(r.total).c_str(), fixed(r.lateral_mm.mean, 3).c_str(),
                   fixed(r.depth_mm.mean, 3).c_str(), fixed(r.rotation_deg.mean, 3).c_str());
     out << line;
   }

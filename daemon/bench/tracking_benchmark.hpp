@@ -9,6 +9,8 @@
 #include "daemon/bench/accuracy_experiment.hpp"
 #include "daemon/bench/sim_frames.hpp"
 #include "daemon/config/config.hpp"
+#include "daemon/tracking/marker_tracker.hpp"
+#include "daemon/tracking/pose_filter.hpp"
 
 namespace ostd::bench {
 
@@ -16,8 +18,12 @@ struct TrackingBenchmarkOptions {
   config::SimConfig sim;  // the 640×480 set-up; the table sweep is spread over `frames`
   double marker_size_mm = 50.0;
   std::vector<CameraSetup> cameras;
-  ImageCondition condition;  // the sim's default webcam: noise σ 2, blur 0.6 px
-  int frames = 255;          // per camera
+  ImageCondition condition;            // the sim's default webcam: noise σ 2, blur 0.6 px
+  int frames = 255;                    // per camera
+  tracking::TrackerOptions tracker;    // the daemon's ([tracking] roi_search, detect_scale)
+  tracking::PoseFilterOptions filter;  // the daemon's [filter]
+  double fps = 30.0;                   // the frames' capture rate, for the filter
+  double prediction_ms = 30.0;         // how far ahead the filter predicts
 };
 TrackingBenchmarkOptions default_tracking_benchmark(const config::Config& config, int frames);
 
@@ -29,7 +35,7 @@ struct PipelineResult {
   std::string camera;
   std::string pipeline;
   int frames = 0, detected = 0;
-  StageStats convert, detect, refine, pose, total;
+  StageStats convert, detect, refine, pose, filter, total;
   Stats lateral_mm, depth_mm, rotation_deg;
 };
 

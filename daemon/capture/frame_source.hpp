@@ -6,10 +6,12 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <Eigen/Core>
 #include <opencv2/core/mat.hpp>
 
+#include "daemon/config/case.hpp"
 #include "daemon/config/config.hpp"
 
 namespace ostd::capture {
@@ -18,7 +20,8 @@ struct Frame {
   cv::Mat gray;              // CV_8UC1, camera.width × camera.height
   int64_t t_capture_us = 0;  // CLOCK_MONOTONIC, when the sensor finished the frame
   uint64_t sequence = 0;     // counts from 0 in the order frames were produced
-  // sim: only — the marker→camera transform the frame was rendered with (millimetres).
+  // sim: only — the marker→camera transform the frame was rendered with (millimetres);
+  // with a marker layout (see open_source), the case frame→camera transform T_cam_case.
   std::optional<Eigen::Matrix4d> T_cam_marker_truth;
 };
 
@@ -39,10 +42,13 @@ class FrameSource {
   virtual bool is_live() const { return false; }
 };
 
-// Opens the source named by a URI (see config::CameraConfig::source). `sim` and
-// `tracking` are used by sim: only. Throws ostd::Error naming the URI on failure.
+// Opens the source named by a URI (see config::CameraConfig::source). `sim`, `tracking`
+// and `layout` are used by sim: only; a non-empty `layout` (the case's markers) makes it
+// render those markers in the case frame instead of [tracking]'s one marker. Throws
+// ostd::Error naming the URI on failure.
 std::unique_ptr<FrameSource> open_source(const std::string& uri, const config::CameraConfig& cam,
                                          const config::SimConfig& sim,
-                                         const config::TrackingConfig& tracking);
+                                         const config::TrackingConfig& tracking,
+                                         const std::vector<config::LayoutMarker>& layout = {});
 
 }  // namespace ostd::capture

@@ -22,7 +22,8 @@ constexpr std::string_view kAcceptedForms =
 
 std::unique_ptr<FrameSource> open_source(const std::string& uri, const config::CameraConfig& cam,
                                          const config::SimConfig& sim,
-                                         const config::TrackingConfig& tracking) {
+                                         const config::TrackingConfig& tracking,
+                                         const std::vector<config::LayoutMarker>& layout) {
   const size_t colon = uri.find(':');
   if (colon == std::string::npos) bad_uri(uri, "no scheme");
   const std::string scheme = uri.substr(0, colon);
@@ -46,7 +47,7 @@ std::unique_ptr<FrameSource> open_source(const std::string& uri, const config::C
     // Everything about the simulation is in [sim]; text after the colon would be ignored
     // silently, so it is refused instead.
     if (!rest.empty()) bad_uri(uri, "sim: takes no argument (configure it in [sim])");
-    return std::make_unique<SimSource>(cam, sim, tracking);
+    return std::make_unique<SimSource>(cam, sim, tracking, layout);
   }
   bad_uri(uri, "unknown scheme \"" + scheme + "\"");
 }

@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <numbers>
 #include <string>
 #include <utility>
 
@@ -58,6 +61,28 @@ struct DistortionStep {
     y -= (a * ey - b * ex) * inv_det;
   }
 };
+
+// The piece of a ring around the rectangle |x| < hx, |y| < hy that holds (x, y), a point
+// outside it: 3·row + col (see SimScene's labels). Points on the rectangle's side lines
+// go outwards, as the test that sent them here does.
+int32_t ring_piece(double x, double y, double hx, double hy) {
+  const int32_t col = x <= -hx ? 0 : (x >= hx ? 2 : 1);
+  const int32_t row = y <= -hy ? 0 : (y >= hy ? 2 : 1);
+  return 3 * row + col;
+}
+
+// How many of the sorted edges e[0 .. n) (n >= 1) are <= v. A binary search whose steps
+// are conditional moves: where a ray meets the plane is unpredictable, and mispredicted
+// branches of std::upper_bound made the one-marker scene a quarter slower.
+int32_t edges_at_or_below(const double* e, int32_t n, double v) {
+  const double* base = e;
+  while (n > 1) {
+    const int32_t half = n / 2;
+    base = base[half] <= v ? base + half : base;
+    n -= half;
+  }
+  return static_cast<int32_t>(base - e) + (*base <= v ? 1 : 0);
+}
 
 }  // namespace
 
@@ -130,8 +155,68 @@ bool SimCamera::undistort(const Eigen::Vector2d& xd, const Eigen::Vector2d& gues
   return true;
 }
 
+namespace {
+
+std::string marker_name(size_t index, int id) {
+  return "layout marker " + std::to_string(index) + " (id " + std::to_string(id) + ")";
+}
+
+std::string fmt(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", v);
+  return buf;
+}
+
+// cos and sin of q quarter turns.
+constexpr double kQuarterCos[4] = {1, 0, -1, 0};
+constexpr double kQuarterSin[4] = {0, 1, 0, -1};
+
+// Quarter turns (0..3) about z of a layout marker's T_case_marker, after checking that the
+// marker lies in the case frame's plane z = 0: those are the layouts whose white squares
+// are all axis-aligned rectangles of one plane, which the convex cutting relies on.
+int quarter_turns(const config::LayoutMarker& m, size_t index) {
+  const auto& T = m.T_case_marker;  // row-major
+  const auto at = [&T](size_t r, size_t c) { return T[4 * r + c]; };
+  const std::string name = "sim: " + marker_name(index, m.id);
+  // Entries are written in case files with a few digits, or come from cos and sin: a
+  // tolerance far below a pixel's footprint, far above rounding.
+  constexpr double kTol = 1e-6;
+  for (double v : T) {
+    if (!std::isfinite(v)) throw Error(name + ": T_case_marker has a non-finite entry");
+  }
+  if (std::abs(at(3, 0)) > kTol || std::abs(at(3, 1)) > kTol || std::abs(at(3, 2)) > kTol ||
+      std::abs(at(3, 3) - 1) > kTol) {
+    throw Error(name + ": T_case_marker's last row must be 0 0 0 1");
+  }
+  if (std::abs(at(0, 2)) > kTol || std::abs(at(1, 2)) > kTol || std::abs(at(2, 0)) > kTol ||
+      std::abs(at(2, 1)) > kTol || std::abs(at(2, 2) - 1) > kTol || std::abs(at(2, 3)) > kTol) {
+    throw Error(name + " is not in the case frame's plane z = 0 (its z axis is (" + fmt(at(0, 2)) +
+                ", " + fmt(at(1, 2)) + ", " + fmt(at(2, 2)) +
+                "), its centre at z = " + fmt(at(2, 3)) +
+                " mm); the simulated camera renders planar layouts only: expected every "
+                "marker's z axis along the case's +z and its centre at z = 0");
+  }
+  const double deg = std::atan2(at(1, 0), at(0, 0)) * 180.0 / std::numbers::pi;
+  const int q = static_cast<int>(std::lround(deg / 90.0)) & 3;
+  if (std::abs(at(0, 0) - kQuarterCos[q]) > kTol || std::abs(at(1, 0) - kQuarterSin[q]) > kTol ||
+      std::abs(at(0, 1) + kQuarterSin[q]) > kTol || std::abs(at(1, 1) - kQuarterCos[q]) > kTol) {
+    const double c0 = at(0, 0), s0 = at(1, 0), s1 = -at(0, 1), c1 = at(1, 1);
+    if (std::abs(c0 - c1) > kTol || std::abs(s0 - s1) > kTol ||
+        std::abs(c0 * c0 + s0 * s0 - 1) > kTol) {
+      throw Error(name + ": the rotation part of T_case_marker is not a rotation");
+    }
+    throw Error(name + " is turned " + fmt(deg) +
+                "° about z; the simulated camera renders turns by a multiple of 90° only "
+                "(0, 90, 180 or 270)");
+  }
+  return q;
+}
+
+}  // namespace
+
 SimScene::SimScene(int width, int height, const config::SimConfig& sim,
-                   const config::TrackingConfig& tracking)
+                   const config::TrackingConfig& tracking,
+                   const std::vector<config::LayoutMarker>& layout)
     : width_(width), height_(height), camera_(SimCamera::from(sim)), exposure_(sim.exposure) {
   if (width <= 0 || height <= 0) {
     throw Error("sim: image size " + std::to_string(width) + "x" + std::to_string(height) +
@@ -140,39 +225,174 @@ SimScene::SimScene(int width, int height, const config::SimConfig& sim,
   if (!(camera_.fx > 0) || !(camera_.fy > 0)) {
     throw Error("sim: intrinsics fx and fy must be positive (order fx, skew, cx, fy, cy)");
   }
-  if (!(tracking.marker_size_mm > 0)) throw Error("sim: tracking.marker_size_mm must be positive");
-  if (tracking.marker_ids.empty()) throw Error("sim: tracking.marker_ids is empty");
-
   const cv::Ptr<cv::aruco::Dictionary> dict =
       cv::aruco::getPredefinedDictionary(aruco_dictionary_id(tracking.dictionary));
-  const int id = tracking.marker_ids.front();
-  if (id < 0 || id >= dict->bytesList.rows) {
-    throw Error("sim: marker id " + std::to_string(id) + " is not in " + tracking.dictionary +
-                " (ids 0.." + std::to_string(dict->bytesList.rows - 1) + ")");
+  const int dict_size = dict->bytesList.rows;
+  const std::string dict_ids =
+      " is not in " + tracking.dictionary + " (ids 0.." + std::to_string(dict_size - 1) + ")";
+
+  // Without a layout, the one marker is a layout of one at the plane's origin: the same
+  // pieces as before layouts existed, so the same frames.
+  std::vector<config::LayoutMarker> markers = layout;
+  if (layout.empty()) {
+    if (!(tracking.marker_size_mm > 0)) {
+      throw Error("sim: tracking.marker_size_mm must be positive");
+    }
+    if (tracking.marker_ids.empty()) throw Error("sim: tracking.marker_ids is empty");
+    const int id = tracking.marker_ids.front();
+    if (id < 0 || id >= dict_size) throw Error("sim: marker id " + std::to_string(id) + dict_ids);
+    markers.push_back(
+        {id, tracking.marker_size_mm, {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1}});
   }
+
+  double plate_x0 = 0, plate_x1 = 0, plate_y0 = 0, plate_y1 = 0;
   // One pixel per cell: bits plus the one-cell black border, row 0 at the marker's top.
   const int marker_cells = dict->markerSize + 2;
-  cv::Mat bits;
-  cv::aruco::drawMarker(dict, id, marker_cells, bits, 1);
-
-  const double s = tracking.marker_size_mm;
-  marker_cells_ = marker_cells;
-  cell_ = s / marker_cells;
-  marker_half_ = 0.5 * s;
-  white_half_ = marker_half_ + kQuietCells * cell_;
-  plate_half_x_ = kPlateHalfX * s;
-  plate_half_y_ = kPlateHalfY * s;
-  invalid_label_ = kFirstCell + marker_cells * marker_cells;
-
-  const auto level = [this](double g) { return static_cast<float>(255.0 * exposure_ * g); };
-  label_value_.assign(invalid_label_ + 1, level(kBackground));
-  for (int32_t l = kPlateTop; l <= kPlateRight; ++l) label_value_[l] = level(kPlate);
-  for (int32_t l = kQuietTop; l <= kQuietRight; ++l) label_value_[l] = level(kWhite);
-  for (int row = 0; row < marker_cells; ++row) {
-    for (int col = 0; col < marker_cells; ++col) {
-      label_value_[kFirstCell + row * marker_cells + col] =
-          level(bits.at<uint8_t>(row, col) > 127 ? kWhite : kBlack);
+  std::vector<cv::Mat> bits(markers.size());
+  for (size_t i = 0; i < markers.size(); ++i) {
+    const config::LayoutMarker& m = markers[i];
+    if (!(m.size_mm > 0) || !std::isfinite(m.size_mm)) {
+      throw Error("sim: " + marker_name(i, m.id) + ": size_mm " + fmt(m.size_mm) +
+                  " must be positive and finite");
     }
+    if (m.id < 0 || m.id >= dict_size) throw Error("sim: " + marker_name(i, m.id) + dict_ids);
+    for (size_t j = 0; j < i; ++j) {
+      if (markers[j].id == m.id) {
+        throw Error("sim: " + marker_name(i, m.id) + " repeats the id of " +
+                    marker_name(j, markers[j].id) + "; every marker of a layout needs its own id");
+      }
+    }
+    Square sq;
+    // T_case_marker's rotation is Rz(q·90°); the marker coordinates of a plane offset are
+    // its transpose times the offset.
+    const int q = quarter_turns(m, i);
+    sq.rxx = kQuarterCos[q];
+    sq.rxy = kQuarterSin[q];
+    sq.ryx = -kQuarterSin[q];
+    sq.ryy = kQuarterCos[q];
+    sq.cx = m.T_case_marker[3];
+    sq.cy = m.T_case_marker[7];
+    sq.cells = marker_cells;
+    sq.cell = m.size_mm / marker_cells;
+    sq.half = 0.5 * m.size_mm;
+    const double white_half = sq.half + kQuietCells * sq.cell;
+    sq.x0 = sq.cx - white_half;
+    sq.x1 = sq.cx + white_half;
+    sq.y0 = sq.cy - white_half;
+    sq.y1 = sq.cy + white_half;
+    // Each marker's own plate; the scene's plate is their bounding box.
+    const double px0 = sq.cx - kPlateHalfX * m.size_mm, px1 = sq.cx + kPlateHalfX * m.size_mm;
+    const double py0 = sq.cy - kPlateHalfY * m.size_mm, py1 = sq.cy + kPlateHalfY * m.size_mm;
+    plate_x0 = i == 0 ? px0 : std::min(plate_x0, px0);
+    plate_x1 = i == 0 ? px1 : std::max(plate_x1, px1);
+    plate_y0 = i == 0 ? py0 : std::min(plate_y0, py0);
+    plate_y1 = i == 0 ? py1 : std::max(plate_y1, py1);
+    // Overlapping squares would make a grid rectangle belong to two of them. Touching is
+    // fine (markers of a board share their quiet zones' edges); a relative tolerance lets
+    // edges that meet up to rounding count as touching.
+    const double tol = 1e-9 * (std::abs(sq.cx) + std::abs(sq.cy) + m.size_mm);
+    for (size_t j = 0; j < squares_.size(); ++j) {
+      const Square& o = squares_[j];
+      if (sq.x0 < o.x1 - tol && o.x0 < sq.x1 - tol && sq.y0 < o.y1 - tol && o.y0 < sq.y1 - tol) {
+        throw Error("sim: the white square of " + marker_name(i, m.id) + " overlaps that of " +
+                    marker_name(j, markers[j].id) +
+                    "; expected each marker with its quiet zone of " + std::to_string(kQuietCells) +
+                    " cells clear of the others");
+      }
+    }
+    squares_.push_back(sq);
+    cv::aruco::drawMarker(dict, m.id, marker_cells, bits[i], 1);
+  }
+
+  // The grid: every white square is a union of its rectangles, and so is what is left of
+  // the plate.
+  for (const Square& sq : squares_) {
+    grid_x_.insert(grid_x_.end(), {sq.x0, sq.x1});
+    grid_y_.insert(grid_y_.end(), {sq.y0, sq.y1});
+  }
+  grid_x_.insert(grid_x_.end(), {plate_x0, plate_x1});
+  grid_y_.insert(grid_y_.end(), {plate_y0, plate_y1});
+  plate_cx_ = 0.5 * (plate_x0 + plate_x1);
+  plate_cy_ = 0.5 * (plate_y0 + plate_y1);
+  plate_hx_ = 0.5 * (plate_x1 - plate_x0);
+  plate_hy_ = 0.5 * (plate_y1 - plate_y0);
+  for (std::vector<double>* edges : {&grid_x_, &grid_y_}) {
+    std::sort(edges->begin(), edges->end());
+    edges->erase(std::unique(edges->begin(), edges->end()), edges->end());
+  }
+  grid_nx_ = static_cast<int32_t>(grid_x_.size() - 1);
+  grid_ny_ = static_cast<int32_t>(grid_y_.size() - 1);
+  const int32_t ny = grid_ny_;
+  grid_.assign(static_cast<size_t>(grid_nx_) * ny, 0);
+  // Each plate rectangle is a piece of its own, labelled kFirstPlate + its index, which
+  // is what lets render() tell a pixel that only crosses plate boundaries (one_grey).
+  for (int32_t iy = 0; iy < ny; ++iy) {
+    const double my = 0.5 * (grid_y_[iy] + grid_y_[iy + 1]);
+    for (int32_t ix = 0; ix < grid_nx_; ++ix) {
+      const double mx = 0.5 * (grid_x_[ix] + grid_x_[ix + 1]);
+      const int32_t cell = iy * grid_nx_ + ix;
+      grid_[cell] = kFirstPlate + cell;
+      for (size_t j = 0; j < squares_.size(); ++j) {
+        const Square& sq = squares_[j];
+        if (sq.x0 < mx && mx < sq.x1 && sq.y0 < my && my < sq.y1) {
+          grid_[cell] = -1 - static_cast<int32_t>(j);
+          break;
+        }
+      }
+    }
+  }
+  const auto level = [this](double g) { return static_cast<float>(255.0 * exposure_ * g); };
+  label_value_.assign(kFirstPlate, level(kBackground));
+  label_value_.resize(label_value_.size() + static_cast<size_t>(grid_nx_) * ny, level(kPlate));
+  plate_end_ = static_cast<int32_t>(label_value_.size());
+  // A marker's cells are merged as the plate's rectangles cannot be (one_grey needs
+  // them apart): a run of one colour along a row is one piece, and so is a stack of runs
+  // of one colour and the same columns. Both are rectangles, so convex, and a boundary
+  // between two cells of one colour is not supersampled for nothing.
+  struct Run {
+    int first, last;  // columns [first, last)
+    bool white;
+    int32_t label;
+  };
+  std::vector<Run> runs, above;
+  for (size_t i = 0; i < squares_.size(); ++i) {
+    Square& sq = squares_[i];
+    sq.ring = static_cast<int32_t>(label_value_.size());
+    label_value_.resize(label_value_.size() + 9, level(kWhite));  // the quiet zone's ring
+    sq.first_cell = static_cast<int32_t>(cell_label_.size());
+    cell_label_.resize(cell_label_.size() + static_cast<size_t>(sq.cells) * sq.cells);
+    above.clear();
+    for (int row = 0; row < sq.cells; ++row) {
+      runs.clear();
+      for (int col = 0; col < sq.cells; ++col) {
+        const bool white = bits[i].at<uint8_t>(row, col) > 127;
+        if (!runs.empty() && runs.back().white == white) {
+          ++runs.back().last;
+        } else {
+          runs.push_back({col, col + 1, white, -1});
+        }
+      }
+      for (Run& r : runs) {
+        for (const Run& a : above) {
+          if (a.first == r.first && a.last == r.last && a.white == r.white) r.label = a.label;
+        }
+        if (r.label < 0) {
+          r.label = static_cast<int32_t>(label_value_.size());
+          label_value_.push_back(level(r.white ? kWhite : kBlack));
+        }
+        for (int col = r.first; col < r.last; ++col) {
+          cell_label_[sq.first_cell + row * sq.cells + col] = r.label;
+        }
+      }
+      std::swap(runs, above);
+    }
+  }
+  invalid_label_ = static_cast<int32_t>(label_value_.size());
+  label_value_.push_back(level(kBackground));
+  ring_of_.assign(label_value_.size(), -1);
+  for (int32_t k = 0; k < 9; ++k) ring_of_[kBgRing + k] = kBgRing;
+  for (const Square& sq : squares_) {
+    for (int32_t k = 0; k < 9; ++k) ring_of_[sq.ring + k] = sq.ring;
   }
 
   for (int k = 0; k < kSubsamples; ++k) {
@@ -214,32 +434,74 @@ int32_t SimScene::label(const Eigen::Matrix3d& G, double x, double y) const {
   if (!(w > 0)) return invalid_label_;  // the ray meets the plane behind the camera
   const double mx = (G(0, 0) * x + G(0, 1) * y + G(0, 2)) / w;
   const double my = (G(1, 0) * x + G(1, 1) * y + G(1, 2)) / w;
-  const double ax = std::abs(mx), ay = std::abs(my);
-  // Outside in: each test leaves a rectangle, and what it cuts off is a convex strip.
-  if (ay >= plate_half_y_) return my > 0 ? kBgTop : kBgBottom;
-  if (ax >= plate_half_x_) return mx < 0 ? kBgLeft : kBgRight;
-  if (ay >= white_half_) return my > 0 ? kPlateTop : kPlateBottom;
-  if (ax >= white_half_) return mx < 0 ? kPlateLeft : kPlateRight;
-  if (ay >= marker_half_) return my > 0 ? kQuietTop : kQuietBottom;
-  if (ax >= marker_half_) return mx < 0 ? kQuietLeft : kQuietRight;
+  const double px = mx - plate_cx_, py = my - plate_cy_;
+  if (std::abs(px) >= plate_hx_ || std::abs(py) >= plate_hy_) {
+    return kBgRing + ring_piece(px, py, plate_hx_, plate_hy_);
+  }
+  // The grid rectangle [grid_x_[ix], grid_x_[ix + 1]) × [grid_y_[iy], grid_y_[iy + 1]);
+  // the plate's own edges are left out of the search, the point being inside them.
+  const int32_t ix = edges_at_or_below(grid_x_.data() + 1, grid_nx_ - 1, mx);
+  const int32_t iy = edges_at_or_below(grid_y_.data() + 1, grid_ny_ - 1, my);
+  const int32_t g = grid_[iy * grid_nx_ + ix];
+  if (g >= 0) return g;
+  const Square& sq = squares_[-1 - g];
+  const double dx = mx - sq.cx, dy = my - sq.cy;
+  const double lx = sq.rxx * dx + sq.rxy * dy, ly = sq.ryx * dx + sq.ryy * dy;
+  const double ax = std::abs(lx), ay = std::abs(ly);
+  if (ax >= sq.half || ay >= sq.half) return sq.ring + ring_piece(lx, ly, sq.half, sq.half);
   // Marker cells: column from the left edge, row from the top edge (y is up).
-  const int last = marker_cells_ - 1;
-  const int col = std::min(last, static_cast<int>((mx + marker_half_) / cell_));
-  const int row = std::min(last, static_cast<int>((marker_half_ - my) / cell_));
-  return kFirstCell + row * marker_cells_ + col;
+  const int last = sq.cells - 1;
+  const int col = std::min(last, static_cast<int>((lx + sq.half) / sq.cell));
+  const int row = std::min(last, static_cast<int>((sq.half - ly) / sq.cell));
+  return cell_label_[sq.first_cell + row * sq.cells + col];
 }
 
-void SimScene::render(const Eigen::Matrix4d& T_cam_marker, cv::Mat& out) {
+bool SimScene::one_grey(int32_t a, int32_t b, int32_t c, int32_t d) const {
+  const int32_t ring = ring_of_[a];
+  if (ring >= 0) {
+    if (ring_of_[b] != ring || ring_of_[c] != ring || ring_of_[d] != ring) return false;
+    int32_t col0 = 2, col1 = 0, row0 = 2, row1 = 0;
+    for (int32_t l : {a, b, c, d}) {
+      const int32_t k = l - ring, col = k % 3, row = k / 3;
+      col0 = std::min(col0, col);
+      col1 = std::max(col1, col);
+      row0 = std::min(row0, row);
+      row1 = std::max(row1, row);
+    }
+    // Without the middle, the block of the 3 × 3 split is one rectangle of the ring.
+    return !(col0 <= 1 && 1 <= col1 && row0 <= 1 && 1 <= row1);
+  }
+  const auto plate = [this](int32_t l) { return l >= kFirstPlate && l < plate_end_; };
+  if (!plate(a) || !plate(b) || !plate(c) || !plate(d)) return false;
+  // The grid rectangles of the corners span a block of the grid; if all of it is plate,
+  // it is one plate rectangle holding the pixel's footprint.
+  int32_t ix0 = grid_nx_, ix1 = -1, iy0 = INT32_MAX, iy1 = -1;
+  for (int32_t l : {a, b, c, d}) {
+    const int32_t cell = l - kFirstPlate, ix = cell % grid_nx_, iy = cell / grid_nx_;
+    ix0 = std::min(ix0, ix);
+    ix1 = std::max(ix1, ix);
+    iy0 = std::min(iy0, iy);
+    iy1 = std::max(iy1, iy);
+  }
+  for (int32_t iy = iy0; iy <= iy1; ++iy) {
+    for (int32_t ix = ix0; ix <= ix1; ++ix) {
+      if (grid_[iy * grid_nx_ + ix] < 0) return false;
+    }
+  }
+  return true;
+}
+
+void SimScene::render(const Eigen::Matrix4d& T_cam_plane, cv::Mat& out) {
   out.create(height_, width_, CV_32FC1);
   supersampled_ = 0;
 
-  // A marker-plane point (mx, my, 0) lands on the normalised ray H·(mx, my, 1) with
+  // A scene-plane point (mx, my, 0) lands on the normalised ray H·(mx, my, 1) with
   // H = [r1 r2 t]; its inverse G takes a ray back to the plane, and the third component
   // of G·(x, y, 1) is 1/depth, positive when the plane is in front of the camera.
   Eigen::Matrix3d H;
-  H.col(0) = T_cam_marker.block<3, 1>(0, 0);
-  H.col(1) = T_cam_marker.block<3, 1>(0, 1);
-  H.col(2) = T_cam_marker.block<3, 1>(0, 3);
+  H.col(0) = T_cam_plane.block<3, 1>(0, 0);
+  H.col(1) = T_cam_plane.block<3, 1>(0, 1);
+  H.col(2) = T_cam_plane.block<3, 1>(0, 3);
   // det H is the plane's distance from the camera centre: zero when seen edge-on.
   if (!(std::abs(H.determinant()) > 1e-9)) {
     out.setTo(label_value_[invalid_label_]);
@@ -262,7 +524,8 @@ void SimScene::render(const Eigen::Matrix4d& T_cam_marker, cv::Mat& out) {
     const int32_t* bottom = top + cw;
     for (int u = 0; u < width_; ++u) {
       const int32_t a = top[u];
-      if (a == top[u + 1] && a == bottom[u] && a == bottom[u + 1]) {
+      if ((a == top[u + 1] && a == bottom[u] && a == bottom[u + 1]) ||
+          one_grey(a, top[u + 1], bottom[u], bottom[u + 1])) {
         row[u] = label_value_[a];
         continue;
       }

@@ -76,7 +76,8 @@ const config::SimConfig& checked(const config::SimConfig& sim) {
 }  // namespace
 
 SimSource::SimSource(const config::CameraConfig& cam, const config::SimConfig& sim,
-                     const config::TrackingConfig& tracking)
+                     const config::TrackingConfig& tracking,
+                     const std::vector<config::LayoutMarker>& layout)
     : sim_(checked(sim)),
       dictionary_(tracking.dictionary),
       marker_id_(tracking.marker_ids.empty() ? 0 : tracking.marker_ids.front()),
@@ -84,7 +85,8 @@ SimSource::SimSource(const config::CameraConfig& cam, const config::SimConfig& s
       loop_(cam.loop),
       positions_(sim.path == "xy-table" ? xy_table_sweep(sim.steps)
                                         : std::vector<int>(4 * sim.steps + 1, 0)),
-      scene_(cam.width, cam.height, sim, tracking) {
+      scene_(cam.width, cam.height, sim, tracking, layout) {
+  for (const config::LayoutMarker& m : layout) layout_ids_.push_back(m.id);
   radiance_.create(cam.height, cam.width, CV_32FC1);
   blurred_.create(cam.height, cam.width, CV_32FC1);
   noise_.create(cam.height, cam.width, CV_32FC1);
@@ -130,9 +132,16 @@ std::optional<Frame> SimSource::next() {
 
 std::string SimSource::describe() const {
   std::string d = "sim: " + sim_.path + " " + std::to_string(scene_.width()) + "x" +
-                  std::to_string(scene_.height()) + " " + dictionary_ + " id " +
-                  std::to_string(marker_id_) + ", " + fmt(marker_size_mm_) + " mm marker at " +
-                  fmt(sim_.distance_mm) + " mm";
+                  std::to_string(scene_.height()) + " " + dictionary_;
+  if (layout_ids_.empty()) {
+    d += " id " + std::to_string(marker_id_) + ", " + fmt(marker_size_mm_) + " mm marker";
+  } else {
+    d += ", layout of " + std::to_string(layout_ids_.size()) + " marker" +
+         (layout_ids_.size() == 1 ? "" : "s") + " (ids";
+    for (int id : layout_ids_) d += " " + std::to_string(id);
+    d += ")";
+  }
+  d += " at " + fmt(sim_.distance_mm) + " mm";
   if (sim_.path == "xy-table") {
     d += ", " + std::to_string(sim_.steps) + " x " + fmt(sim_.step_mm) + " mm steps each side";
   }

@@ -1,8 +1,9 @@
 #pragma once
-// sim: — the simulated headset camera. It renders the marker along the paper's
-// section 5.4 experiment (an XY table moving the marker left and right at 400 mm) and
-// hands every frame out with the pose it was rendered with, so the tracking chain can be
-// measured against the truth. It never sleeps: the frame loop paces it (is_live false).
+// sim: — the simulated headset camera. It renders the marker, or the case's rigid marker
+// layout, along the paper's section 5.4 experiment (an XY table moving it left and right
+// at 400 mm) and hands every frame out with the pose it was rendered with, so the
+// tracking chain can be measured against the truth. It never sleeps: the frame loop
+// paces it (is_live false).
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -13,6 +14,7 @@
 
 #include "daemon/capture/frame_source.hpp"
 #include "daemon/capture/sim_scene.hpp"
+#include "daemon/config/case.hpp"
 #include "daemon/config/config.hpp"
 
 namespace ostd::capture {
@@ -21,7 +23,8 @@ namespace ostd::capture {
 // 0, −1 … −steps, −(steps−1) … −1, 0, 1 … steps, steps−1 … 1, 0 — 4·steps + 1 positions.
 std::vector<int> xy_table_sweep(int steps);
 
-// The marker→camera transform (mm) with the table at `table_step`: rotation
+// The marker→camera transform (mm) with the table at `table_step` — with a layout, the
+// case frame→camera transform T_cam_case, the table carrying the whole plate: rotation
 // diag(1, −1, −1)·Rx(tilt x)·Ry(tilt y)·Rz(tilt z), i.e. the marker facing the camera and
 // then turned about its own x, y, z axes; translation (center x + table_step·step_mm,
 // center y, distance_mm).
@@ -35,14 +38,18 @@ Eigen::Matrix4d sim_marker_pose(const config::SimConfig& sim, int table_step);
 //            both paths are finite by default as images: and video: are.
 class SimSource final : public FrameSource {
  public:
-  // Throws ostd::Error naming the bad [sim] or [tracking] value.
+  // Throws ostd::Error naming the bad [sim] or [tracking] value, or the layout marker
+  // the scene cannot render (see SimScene). Empty `layout`: the one marker of
+  // [tracking]; otherwise those markers, placed in the case frame.
   SimSource(const config::CameraConfig& cam, const config::SimConfig& sim,
-            const config::TrackingConfig& tracking);
+            const config::TrackingConfig& tracking,
+            const std::vector<config::LayoutMarker>& layout = {});
 
   std::optional<Frame> next() override;
   std::string describe() const override;
 
-  // The pose frame n is (or would be) rendered with; std::nullopt past a finite path.
+  // The pose frame n is (or would be) rendered with, T_cam_marker or with a layout
+  // T_cam_case (also Frame::T_cam_marker_truth); std::nullopt past a finite path.
   std::optional<Eigen::Matrix4d> pose_at(uint64_t n) const;
   const SimScene& scene() const { return scene_; }
 
@@ -51,6 +58,7 @@ class SimSource final : public FrameSource {
   std::string dictionary_;
   int marker_id_ = 0;
   double marker_size_mm_ = 0;
+  std::vector<int> layout_ids_;  // the layout's ids, in its order; empty without one
   bool loop_ = false;
   std::vector<int> positions_;  // table step per path position
   uint64_t frames_ = 0;         // frames produced so far

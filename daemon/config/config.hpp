@@ -28,6 +28,11 @@ struct TrackingConfig {
   std::string dictionary = "DICT_4X4_50";  // an OpenCV ArUco predefined dictionary name
   std::vector<int> marker_ids = {0};       // ids that belong to the case
   double marker_size_mm = 50.0;            // black square's side length
+  // Search a window around the markers of the previous frame first (the whole frame
+  // when they are not there).
+  bool roi_search = true;
+  // Detect on the image reduced by this factor, refine the corners at full resolution.
+  double detect_scale = 0.5;
 
   bool operator==(const TrackingConfig&) const = default;
 };
@@ -66,6 +71,21 @@ struct SimConfig {
   bool operator==(const SimConfig&) const = default;
 };
 
+// [filter] — smoothing and prediction of the tracked pose (One Euro filter).
+struct FilterConfig {
+  bool enabled = true;
+  double min_cutoff_hz = 1.0;     // cutoff at rest: lower is steadier
+  double beta_translation = 0.2;  // s/mm: how fast the cutoff rises with speed
+  double beta_rotation = 20.0;    // s/rad
+  double d_cutoff_hz = 1.0;       // cutoff of the speed estimate
+  // Predict the pose to the moment the frame is on the display, by the measured
+  // capture-to-display latency, at most this far ahead; 0 = no prediction.
+  double max_prediction_ms = 50.0;
+  double reset_after_ms = 250.0;  // a marker lost longer than this starts the filter afresh
+
+  bool operator==(const FilterConfig&) const = default;
+};
+
 // [run] — the frame loop.
 struct RunConfig {
   int frames = 0;                  // stop after this many frames; 0 = run until stopped
@@ -78,6 +98,7 @@ struct Config {
   std::filesystem::path file;  // the file this was read from (for messages)
   CameraConfig camera;
   TrackingConfig tracking;
+  FilterConfig filter;
   DisplayConfig display;
   SimConfig sim;
   RunConfig run;

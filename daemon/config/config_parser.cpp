@@ -615,6 +615,37 @@ void read_tracking(Checker& c, TableReader t, TrackingConfig& tracking) {
   t.field("marker_size_mm", [&](const toml::node& n, const std::string& key) {
     set(tracking.marker_size_mm, c.number(n, key, above_to(0, 1000)));
   });
+  t.field("roi_search", [&](const toml::node& n, const std::string& key) {
+    set(tracking.roi_search, c.boolean(n, key));
+  });
+  t.field("detect_scale", [&](const toml::node& n, const std::string& key) {
+    set(tracking.detect_scale, c.number(n, key, above_to(0, 1)));
+  });
+  t.finish();
+}
+
+void read_filter(Checker& c, TableReader t, FilterConfig& filter) {
+  t.field("enabled", [&](const toml::node& n, const std::string& key) {
+    set(filter.enabled, c.boolean(n, key));
+  });
+  t.field("min_cutoff_hz", [&](const toml::node& n, const std::string& key) {
+    set(filter.min_cutoff_hz, c.number(n, key, above_to(0, 1000)));
+  });
+  t.field("beta_translation", [&](const toml::node& n, const std::string& key) {
+    set(filter.beta_translation, c.number(n, key, from_to(0, 1000)));
+  });
+  t.field("beta_rotation", [&](const toml::node& n, const std::string& key) {
+    set(filter.beta_rotation, c.number(n, key, from_to(0, 1000)));
+  });
+  t.field("d_cutoff_hz", [&](const toml::node& n, const std::string& key) {
+    set(filter.d_cutoff_hz, c.number(n, key, above_to(0, 1000)));
+  });
+  t.field("max_prediction_ms", [&](const toml::node& n, const std::string& key) {
+    set(filter.max_prediction_ms, c.number(n, key, from_to(0, 200)));
+  });
+  t.field("reset_after_ms", [&](const toml::node& n, const std::string& key) {
+    set(filter.reset_after_ms, c.number(n, key, above_to(0, 10000)));
+  });
   t.finish();
 }
 
@@ -710,6 +741,7 @@ Config read_config(Checker& c, const toml::table& root) {
   });
   read_camera(c, TableReader(c, top.table("camera"), "camera"), config.camera);
   read_tracking(c, TableReader(c, top.table("tracking"), "tracking"), config.tracking);
+  read_filter(c, TableReader(c, top.table("filter"), "filter"), config.filter);
   read_display(c, TableReader(c, top.table("display"), "display"), config.display);
   read_sim(c, TableReader(c, top.table("sim"), "sim"), config.sim);
   read_run(c, TableReader(c, top.table("run"), "run"), config.run);
@@ -770,7 +802,48 @@ void read_object(Checker& c, const toml::table& table, const std::string& prefix
   object.T_marker_object = marker_from_object(position, rotation);
 }
 
-Case read_case(Checker& c, const toml::table& root) {
+void read_marker(Checker& c, const toml::table& table, const std::string& prefix,
+                 std::optional<int> dictionary_size, std::string_view dictionary,
+                 std::map<int64_t, std::string>& ids, LayoutMarker& marker) {
+  TableReader t(c, table, prefix);
+  const int header_line = line_of(table);
+  std::array<double, 3> position{0, 0, 0}, rotation{0, 0, 0};
+  t.field("id", [&](const toml::node& n, const std::string& key) {
+    Bounds bounds = at_least(0);
+    std::string note;
+    if (dictionary_size) {
+      bounds = from_to(0, *dictionary_size - 1);
+      note = std::string(dictionary) + " has " + std::to_string(*dictionary_size) + " markers";
+    }
+    const auto id = c.integer(n, key, bounds, note);
+    if (!id) return;
+    const auto [it, inserted] = ids.emplace(*id, prefix);
+    if (!inserted) {
+      c.report(line_of(n), key,
+               "marker id " + std::to_string(*id) + " is already " + it->second +
+                   "; each marker of the layout is one id");
+    }
+    marker.id = static_cast<int>(*id);
+  });
+  if (!t.has("id")) c.report(header_line, prefix + ".id", "missing; every marker needs its id");
+  t.field("size_mm", [&](const toml::node& n, const std::string& key) {
+    set(marker.size_mm, c.number(n, key, above_to(0, 1000)));
+  });
+  if (!t.has("size_mm")) {
+    c.report(header_line, prefix + ".size_mm",
+             "missing; every marker needs the side of its black square in millimetres");
+  }
+  t.field("position_mm", [&](const toml::node& n, const std::string& key) {
+    set(position, c.numbers<3>(n, key, {any(), any(), any()}, {"x", "y", "z"}));
+  });
+  t.field("rotation_deg", [&](const toml::node& n, const std::string& key) {
+    set(rotation, c.numbers<3>(n, key, {any(), any(), any()}, {"about x", "about y", "about z"}));
+  });
+  t.finish();
+  marker.T_case_marker = marker_from_object(position, rotation);
+}
+
+Case read_case(Checker& c, const toml::table& root, std::string_view dictionary) {
   Case result;
   result.file = c.file();
   TableReader top(c, root, "");
@@ -799,6 +872,23 @@ Case read_case(Checker& c, const toml::table& root) {
     }
   });
   if (!top.has("object")) c.report(0, "", std::string(kNoObjects));
+
+  top.field("marker", [&](const toml::node& n, const std::string& key) {
+    const toml::array* array = n.as_array();
+    if (array == nullptr || array->empty() || !array->is_array_of_tables()) {
+      c.expected(n, key, "an array of tables, each written [[marker]] with id and size_mm");
+      return;
+    }
+    const std::optional<int> size =
+        dictionary.empty() ? std::nullopt : aruco_dictionary_size(dictionary);
+    std::map<int64_t, std::string> ids;
+    for (std::size_t i = 0; i < array->size(); ++i) {
+      LayoutMarker marker;
+      read_marker(c, *(*array)[i].as_table(), Checker::element(key, i), size, dictionary, ids,
+                  marker);
+      result.markers.push_back(marker);
+    }
+  });
   top.finish();
   return result;
 }
@@ -875,12 +965,17 @@ Parsed<Config> parse_config_file(const fs::path& file) {
   return parse_file<Config>(file, "config file", read_config);
 }
 
-Parsed<Case> parse_case_text(std::string_view text, const fs::path& file_for_messages) {
-  return parse_text<Case>(text, file_for_messages, read_case);
+Parsed<Case> parse_case_text(std::string_view text, const fs::path& file_for_messages,
+                             std::string_view dictionary) {
+  return parse_text<Case>(text, file_for_messages, [dictionary](Checker& c, const toml::table& t) {
+    return read_case(c, t, dictionary);
+  });
 }
 
-Parsed<Case> parse_case_file(const fs::path& file) {
-  return parse_file<Case>(file, "case file", read_case);
+Parsed<Case> parse_case_file(const fs::path& file, std::string_view dictionary) {
+  return parse_file<Case>(file, "case file", [dictionary](Checker& c, const toml::table& t) {
+    return read_case(c, t, dictionary);
+  });
 }
 
 std::array<double, 16> marker_from_object(const std::array<double, 3>& position_mm,

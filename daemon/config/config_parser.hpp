@@ -43,9 +43,12 @@ Parsed<Config> parse_config_file(const std::filesystem::path& file);
 Parsed<Config> parse_config_text(std::string_view text,
                                  const std::filesystem::path& file_for_messages);
 
-// Mesh paths resolve against the case file's folder and must name existing files.
-Parsed<Case> parse_case_file(const std::filesystem::path& file);
-Parsed<Case> parse_case_text(std::string_view text, const std::filesystem::path& file_for_messages);
+// Mesh paths resolve against the case file's folder and must name existing files. With a
+// dictionary name (tracking.dictionary) the ids of the case's [[marker]] layout are
+// checked against its size too.
+Parsed<Case> parse_case_file(const std::filesystem::path& file, std::string_view dictionary = {});
+Parsed<Case> parse_case_text(std::string_view text, const std::filesystem::path& file_for_messages,
+                             std::string_view dictionary = {});
 
 // Every key parse_config_file accepts, tables included, as full keys in file order:
 // "calibration", "case", "camera", "camera.source", ... The shipped config/ostd.toml

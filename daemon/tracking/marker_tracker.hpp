@@ -1,9 +1,13 @@
 #pragma once
-// Finds the case's square marker in a grey camera frame and computes its pose.
+// Finds the case's square markers in a grey camera frame and computes the case's pose.
 // Detection is OpenCV's ArUco module; the corners are then refined at full resolution
 // (by default: straight lines fitted to the sub-pixel edge of the marker's black border,
 // intersected), and the pose is solvePnP with SOLVEPNP_IPPE_SQUARE, the solver made for
-// exactly this problem (four coplanar corners of a square of known side).
+// exactly this problem (four coplanar corners of a square of known side), on the largest
+// marker in view. With a rigid layout of several markers (the case's [[marker]] tables)
+// both of its IPPE poses are refined over every corner seen, and the better one is kept.
+// The planar ambiguity that is left (two poses that reproject alike) is settled by
+// temporal consistency: the pose nearer the previous frame's.
 #include <array>
 #include <cstdint>
 #include <optional>
@@ -12,8 +16,10 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <opencv2/aruco.hpp>
 
+#include "daemon/config/case.hpp"
 #include "daemon/config/config.hpp"
 #include "daemon/model/camera.hpp"
 
@@ -21,16 +27,21 @@ namespace ostd::tracking {
 
 struct TrackResult {
   bool detected = false;        // a marker of the case was found and its pose solved
-  int marker_id = -1;           // the case marker the pose belongs to
+  int marker_id = -1;           // the case marker the pose was solved from first
+  int markers_used = 0;         // case markers whose corners the pose fits
   std::vector<int> marker_ids;  // every id of the dictionary seen in the searched image
-  // Marker → camera, millimetres (p_cam = T_cam_marker p_marker). Identity when not
-  // detected.
+  // The case frame (the frame the case's objects are placed in; without a layout, the
+  // frame of the marker seen) → camera, millimetres: p_cam = T_cam_marker p_case.
+  // Identity when not detected.
   Eigen::Matrix4d T_cam_marker = Eigen::Matrix4d::Identity();
-  double reprojection_error_px = 0.0;  // RMS over the four corners
-  int64_t detect_us = 0;               // time in detection + corner refinement
-  int64_t refine_us = 0;               // the corner refinement's part of detect_us
-  int64_t pose_us = 0;                 // time in solvePnP
-  // The case marker's refined corners in pixels, ArUco order (top-left, top-right,
+  double reprojection_error_px = 0.0;  // RMS over the corners used
+  // The planar ambiguity was not settled: the two poses reproject alike, differ by more
+  // than a few degrees, and no earlier frame tells which is right. The pose is a guess.
+  bool ambiguous = false;
+  int64_t detect_us = 0;  // time in detection + corner refinement
+  int64_t refine_us = 0;  // the corner refinement's part of detect_us
+  int64_t pose_us = 0;    // time in solvePnP
+  // The refined corners of marker_id in pixels, ArUco order (top-left, top-right,
   // bottom-right, bottom-left of the marker); valid when detected.
   std::array<cv::Point2f, 4> corners{};
 };
@@ -57,32 +68,61 @@ struct TrackerOptions {
   int subpix_max_iterations = 30;
   double subpix_min_accuracy_px = 0.1;
   // Below 1: detect on an image reduced by this factor (the ArUco3 idea) and refine the
-  // corners on the full image; kNone then returns the scaled-up coarse corners.
+  // corners on the full image; kNone then returns the scaled-up coarse corners. A frame
+  // with no marker found so is searched again at full size.
   double detect_scale = 1.0;
   // Search first in a window around the marker found in the previous frame, and the
   // whole frame only when it is not there. marker_ids then lists the ids seen in the
   // window.
   bool roi_search = false;
+  // Settle the planar ambiguity by the previous frame's pose (false: always take the
+  // pose that reprojects best, as OpenCV does; for comparison in tests and benchmarks).
+  bool temporal_disambiguation = true;
 };
+
+// The options the config asks for ([tracking] roi_search and detect_scale); the rest
+// stay at their defaults.
+TrackerOptions tracker_options(const config::TrackingConfig& tracking);
 
 // Throws ostd::Error naming the value when `name` is not a predefined dictionary.
 cv::Ptr<cv::aruco::Dictionary> dictionary_by_name(const std::string& name);
 
 class MarkerTracker {
  public:
+  // `layout` is the case's rigid marker layout; empty: the markers of
+  // tracking.marker_ids, each of side tracking.marker_size_mm, are alternatives at the
+  // case frame's origin and the first of the list in view carries the pose. Throws
+  // ostd::Error naming a bad dictionary, option or layout marker.
   MarkerTracker(const config::TrackingConfig& tracking, const model::Intrinsics& intrinsics,
-                const model::Distortion& distortion, const TrackerOptions& options = {});
+                const model::Distortion& distortion, const TrackerOptions& options = {},
+                const std::vector<config::LayoutMarker>& layout = {});
 
   // `gray` is CV_8UC1. Never throws for a frame without a marker: that is ordinary.
   TrackResult track(const cv::Mat& gray);
+  // Forget the previous frame (its pose and search window), e.g. after a pause.
+  void reset();
 
  private:
-  double reprojection_rms(const Eigen::Matrix4d& T_cam_marker,
-                          const std::vector<cv::Point2f>& image_points) const;
-  // Runs ArUco on `gray` inside `roi`, corners and ids in full-image pixels.
-  void detect(const cv::Mat& gray, const cv::Rect& roi);
-  // Index in ids_ of the first case marker seen, or ids_.size().
-  std::size_t find_case_marker() const;
+  // A layout marker found in the frame.
+  struct Seen {
+    std::size_t layout_index = 0;
+    std::size_t detection = 0;  // index in corners_/ids_
+    std::array<cv::Point2f, 4> corners{};
+    double perimeter_px = 0;
+  };
+  // RMS in pixels of the corners of seen_[first, last) under T_cam_case.
+  double reprojection_rms(const Eigen::Matrix4d& T_cam_case, std::size_t first,
+                          std::size_t last) const;
+  // Runs ArUco on `gray` inside `roi` reduced by `scale`, corners and ids in full-image
+  // pixels.
+  void detect(const cv::Mat& gray, const cv::Rect& roi, double scale);
+  // Fills seen_ with the layout markers among the detections (the first alternative
+  // only, without a rigid layout); false when there is none.
+  bool find_case_markers();
+  void refine(const cv::Mat& gray, std::array<cv::Point2f, 4>& corners);
+  // Normalised, undistorted image points of seen_[i] into normalized_[4i, 4i + 4).
+  void normalize_seen();
+  bool solve(TrackResult& result);
   bool refine_edge_lines(const cv::Mat& gray, std::vector<cv::Point2f>& corners);
   // Ideal (undistorted) pixel ↔ the lens's pixel, for fitting straight lines.
   cv::Point2d undistort_pixel(const cv::Point2d& p) const;
@@ -94,21 +134,40 @@ class MarkerTracker {
   cv::Ptr<cv::aruco::DetectorParameters> parameters_;
   model::Intrinsics intrinsics_;
   model::Distortion distortion_model_;
-  cv::Matx<double, 1, 5> distortion_;       // the same coefficients, for OpenCV
-  std::vector<cv::Point3d> object_points_;  // the corners in IPPE_SQUARE's order
-  int marker_cells_ = 0;                    // cells across the marker, border included
-  std::optional<std::array<cv::Point2f, 4>> last_corners_;  // for roi_search
+  cv::Matx<double, 1, 5> distortion_;  // the same coefficients, for OpenCV
+  // The layout, each marker's corners in the case frame (IPPE_SQUARE's order, which is
+  // ArUco's) and in its own frame.
+  std::vector<config::LayoutMarker> layout_;
+  bool rigid_ = false;  // false: the layout's markers are alternatives at one place
+  std::vector<std::array<cv::Point3d, 4>> case_corners_;
+  std::vector<std::vector<cv::Point3d>> square_corners_;
+  std::vector<Eigen::Matrix4d> T_marker_case_;
+  int marker_cells_ = 0;  // cells across a marker, border included
+  // The two branches of the planar ambiguity, followed over frames (see solve()).
+  struct Branch {
+    Eigen::Quaterniond rotation = Eigen::Quaterniond::Identity();  // smoothed over frames
+    double score = 0;  // its squared residuals summed with forgetting, px²
+  };
+  std::array<Branch, 2> branches_{};
+  bool branches_valid_ = false;
+  std::size_t current_branch_ = 0;  // the branch drawn last frame
+  // The previous frame's corners, for roi_search.
+  std::vector<cv::Point2f> last_corners_;
+  int frames_since_full_search_ = 0;
   // Reused between frames so that the steady state does not allocate per frame.
   cv::Mat reduced_;
   std::vector<std::vector<cv::Point2f>> corners_;
   std::vector<std::vector<cv::Point2f>> rejected_;
   std::vector<int> ids_;
+  std::vector<Seen> seen_;
   std::vector<cv::Point2f> refined_ = std::vector<cv::Point2f>(4);
   std::vector<cv::Point2d> edge_points_;
   std::vector<float> profile_;
-  std::vector<cv::Point2d> distorted_ = std::vector<cv::Point2d>(4);  // normalised corners
-  std::vector<cv::Point2d> normalized_;                               // and undistorted
-  std::vector<cv::Mat> rvecs_;  // the two poses of the planar ambiguity
+  std::vector<cv::Point2d> distorted_;   // normalised corners of every marker seen
+  std::vector<cv::Point2d> normalized_;  // and undistorted
+  std::vector<cv::Point2d> marker_normalized_ = std::vector<cv::Point2d>(4);
+  std::vector<cv::Point3d> joint_object_;  // case-frame corners of every marker seen
+  std::vector<cv::Mat> rvecs_;             // the two poses of the planar ambiguity
   std::vector<cv::Mat> tvecs_;
 };
 

@@ -3,12 +3,15 @@
 // depends on them.
 #include <benchmark/benchmark.h>
 
+#include <array>
 #include <filesystem>
+#include <random>
 
 #include "daemon/app/session.hpp"
 #include "daemon/capture/frame_source.hpp"
 #include "daemon/model/calibration.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
+#include "daemon/tracking/pose_filter.hpp"
 #include "overlay/display.hpp"
 #include "overlay/renderer.hpp"
 
@@ -66,6 +69,31 @@ void BM_RenderExampleCase430x240(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_RenderExampleCase430x240)->Unit(benchmark::kMillisecond);
+
+// One frame's filtering: update with the measured pose, then predict to display time.
+// The poses are a static marker with tracker-like noise, made before timing starts.
+void BM_PoseFilterUpdate(benchmark::State& state) {
+  std::mt19937 rng(1);
+  std::normal_distribution<double> n(0.0, 1.0);
+  std::array<Eigen::Matrix4d, 256> poses;
+  for (Eigen::Matrix4d& T : poses) {
+    const Eigen::Vector3d r = 0.1 * M_PI / 180.0 * Eigen::Vector3d(n(rng), n(rng), n(rng));
+    T = Eigen::Matrix4d::Identity();
+    T.topLeftCorner<3, 3>() = Eigen::AngleAxisd(r.norm(), r.normalized()).toRotationMatrix();
+    T.topRightCorner<3, 1>() =
+        Eigen::Vector3d(0, -100, 400) + 0.05 * Eigen::Vector3d(n(rng), n(rng), n(rng));
+  }
+  tracking::PoseFilter filter;
+  int64_t t_us = 0;
+  std::size_t i = 0;
+  for (auto _ : state) {
+    t_us += 33333;
+    benchmark::DoNotOptimize(filter.update(poses[i], t_us));
+    benchmark::DoNotOptimize(filter.predict(t_us + 40000));
+    i = (i + 1) % poses.size();
+  }
+}
+BENCHMARK(BM_PoseFilterUpdate);
 
 }  // namespace
 

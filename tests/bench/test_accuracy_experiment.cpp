@@ -3,6 +3,7 @@
 // bounds measured on it, and the chosen corner refinement is better than none.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <sstream>
 
@@ -104,6 +105,27 @@ TEST_F(AccuracyExperiment, ThePaperCameraMeetsMeasuredBoundsOnCleanAndNoisyFrame
   EXPECT_LT(noise.rotation_deg.p95, 0.4);
   EXPECT_LT(noise.registration_mm.p95, 0.15);
   EXPECT_LT(noise.jitter_mm, 0.08);
+}
+
+// The pose filter on the still marker of the default webcam condition: once settled, it
+// leaves at most ~40 % of the raw jitter (a 1 Hz low-pass on 30 fps white noise leaves
+// ~31 %; tests/tracking/test_pose_filter.cpp has the filter's own bounds).
+TEST(PoseFilterOnTheExperiment, TheFilterCutsTheStillMarkersJitter) {
+  ExperimentOptions o = quick_experiment();
+  o.cameras.resize(1);
+  o.conditions.erase(std::remove_if(o.conditions.begin(), o.conditions.end(),
+                                    [](const ImageCondition& c) { return c.name != "noise"; }),
+                     o.conditions.end());
+  ASSERT_EQ(o.conditions.size(), 1u);
+  o.jitter_frames = 90;
+  const std::vector<ConditionResult> rows = run_accuracy_experiment(o);
+  ASSERT_EQ(rows.size(), 1u);
+  const ConditionResult& r = rows.front();
+  ASSERT_EQ(r.jitter_detected, o.jitter_frames);
+  EXPECT_GT(r.jitter_mm, 0.005) << "no noise to filter: the test proves nothing";
+  EXPECT_LT(r.jitter_filtered_mm, 0.5 * r.jitter_mm);
+  RecordProperty("jitter_raw_mm", std::to_string(r.jitter_mm));
+  RecordProperty("jitter_filtered_mm", std::to_string(r.jitter_filtered_mm));
 }
 
 // The "pick with data" evidence: on the clean condition the chosen refinement gives a

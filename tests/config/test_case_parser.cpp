@@ -130,7 +130,7 @@ TEST_F(CaseFile, UnknownKeyInAnObject) {
 TEST_F(CaseFile, UnknownTopLevelKeyOrTable) {
   EXPECT_EQ(only_problem("name = \"c\"\nauthor = \"x\"\n[[object]]\nname = \"jaw\"\n"
                          "mesh = \"jaw.ply\"\n"),
-            file() + ":2: author: unknown key; allowed at the top level: name, object");
+            file() + ":2: author: unknown key; allowed at the top level: name, object, marker");
   // A misspelt [[objects]] is unknown, and then the case has no objects at all.
   EXPECT_EQ(
       messages(parse("name = \"c\"\n[[objects]]\nname = \"jaw\"\nmesh = \"jaw.ply\"\n").problems),
@@ -153,6 +153,69 @@ TEST_F(CaseFile, NoObjects) {
             file() +
                 ":2: object: expected an array of tables, each written [[object]], got a "
                 "table");
+}
+
+constexpr std::string_view kOneObject =
+    "name = \"c\"\n[[object]]\nname = \"jaw\"\nmesh = \"jaw.ply\"\n";
+
+TEST_F(CaseFile, AMarkerLayoutGivesEachMarkerItsIdSizeAndPlacement) {
+  const Parsed<Case> parsed = parse(std::string(kOneObject) + R"(
+[[marker]]
+id = 0
+size_mm = 50.0
+[[marker]]
+id = 7
+size_mm = 30
+position_mm = [-60.0, -45.0, 0.0]
+rotation_deg = [0.0, 0.0, 90.0]
+)");
+  ASSERT_TRUE(parsed.value.has_value()) << ::testing::PrintToString(messages(parsed.problems));
+  const std::vector<LayoutMarker>& m = parsed.value->markers;
+  ASSERT_EQ(m.size(), 2u);
+  EXPECT_EQ(m[0].id, 0);
+  EXPECT_EQ(m[0].size_mm, 50.0);
+  expect_near(apply(m[0].T_case_marker, {1, 2, 3, 1}), {1, 2, 3, 1});
+  EXPECT_EQ(m[1].id, 7);
+  EXPECT_EQ(m[1].size_mm, 30.0);
+  // Turned 90° about z, then moved: the marker's x axis is the case's y axis.
+  expect_near(apply(m[1].T_case_marker, {1, 0, 0, 1}), {-60, -44, 0, 1});
+}
+
+TEST_F(CaseFile, ACaseWithoutLayoutHasNoMarkers) {
+  const Parsed<Case> parsed = parse(kOneObject);
+  ASSERT_TRUE(parsed.value.has_value());
+  EXPECT_TRUE(parsed.value->markers.empty());
+}
+
+TEST_F(CaseFile, LayoutMistakesNameTheMarker) {
+  const std::string base(kOneObject);  // 4 lines
+  EXPECT_EQ(messages(parse(base + "[[marker]]\nposition_mm = [0, 0, 0]\n").problems),
+            (std::vector<std::string>{
+                file() + ":5: marker[0].id: missing; every marker needs its id",
+                file() + ":5: marker[0].size_mm: missing; every marker needs the side of its "
+                         "black square in millimetres"}));
+  EXPECT_EQ(only_problem(base + "[[marker]]\nid = 3\nsize_mm = 50\n[[marker]]\nid = 3\n"
+                                "size_mm = 30\n"),
+            file() +
+                ":9: marker[1].id: marker id 3 is already marker[0]; each marker of the layout "
+                "is one id");
+  EXPECT_EQ(only_problem(base + "[[marker]]\nid = 1\nsize_mm = 0\n"),
+            file() +
+                ":7: marker[0].size_mm: expected a number greater than 0 and at most 1000, "
+                "got 0");
+  EXPECT_EQ(only_problem("marker = []\n" + base),
+            file() +
+                ":1: marker: expected an array of tables, each written [[marker]] with id and "
+                "size_mm, got []");
+}
+
+TEST_F(CaseFile, LayoutIdsAreCheckedAgainstTheDictionaryWhenGiven) {
+  const fs::path f = write(std::string(kOneObject) + "[[marker]]\nid = 50\nsize_mm = 50\n");
+  EXPECT_TRUE(parse_case_file(f).problems.empty());
+  EXPECT_EQ(messages(parse_case_file(f, "DICT_4X4_50").problems),
+            (std::vector<std::string>{
+                file() + ":6: marker[0].id: expected an integer from 0 to 49 (DICT_4X4_50 has "
+                         "50 markers), got 50"}));
 }
 
 TEST_F(CaseFile, DuplicateObjectNames) {

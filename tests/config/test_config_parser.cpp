@@ -242,7 +242,7 @@ TEST(ConfigErrors, UnknownTable) {
             "test.toml:1: camra: unknown table; did you mean camera?");
   EXPECT_EQ(only_problem("[network]\nport = 1\n"),
             "test.toml:1: network: unknown table; allowed at the top level: calibration, case, "
-            "camera, tracking, display, sim, run");
+            "camera, tracking, filter, display, sim, run");
   EXPECT_EQ(only_problem("[camera.extra]\n"),
             "test.toml:1: camera.extra: unknown table; "
             "allowed here: source, width, height, fps, "

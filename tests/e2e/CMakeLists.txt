@@ -18,3 +18,5 @@ ostd_e2e_test(test_render_cli 300 test_render_cli.cpp ostd_model ostd_opencv)
 # Hot reload of the calibration in a running `ostd run` (started in the background).
 ostd_e2e_test(test_hot_reload 300 test_hot_reload.cpp ostd_opencv)
 ostd_e2e_test(test_real_images 300 test_real_images.cpp ostd_calibration)
+# `ostd bench soak`: the memory figures' structure, never their values.
+ostd_e2e_test(test_soak_cli 600 test_soak_cli.cpp)

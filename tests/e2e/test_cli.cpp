@@ -94,9 +94,9 @@ TEST_F(Cli, RunOnTheSimulatedHeadsetTracksAndWritesThePicture) {
       run_ostd({"run", "--config", config.string(), "--frames", "300", "--png", png.string()}, 300);
   ASSERT_EQ(r.status, 0) << r.err;
   // At 240 fps pacing and a status line a second there is at least one status line.
-  EXPECT_TRUE(
-      std::regex_search(r.err, std::regex("ostd: [0-9.]+ fps \\| tracking [0-9]+/[0-9]+ \\| "
-                                          "latency p50 [0-9.]+ ms p99 [0-9.]+ ms")))
+  EXPECT_TRUE(std::regex_search(r.err, std::regex("ostd: [0-9.]+ fps \\| tracking [0-9]+/[0-9]+ "
+                                                  "\\(low confidence [0-9]+\\) \\| "
+                                                  "latency p50 [0-9.]+ ms p99 [0-9.]+ ms")))
       << r.err;
   std::smatch m;
   ASSERT_TRUE(
@@ -160,6 +160,83 @@ TEST_F(Cli, RunFallsBackToTheLastGoodCalibrationWhenTheCurrentOneIsCorrupt) {
   EXPECT_NE(r.err.find("tracked 5"), std::string::npos) << r.err;
   // check-config still reports the broken file: falling back is for the running box.
   EXPECT_EQ(run_ostd({"check-config", config.string()}).status, 1);
+}
+
+// The example case on its marker board: every frame tracked with all four markers, and
+// the start line says the case has a layout.
+TEST_F(Cli, RunAndTrackTheExampleCaseOnItsMarkerBoard) {
+  const fs::path cfg = source_config_dir();
+  const fs::path config =
+      write("ostd.toml", "calibration = \"" + (cfg / "calibration/paper-device.yaml").string() +
+                             "\"\ncase = \"" + (cfg / "cases/example/board.toml").string() +
+                             "\"\n[camera]\nfps = 240.0\n");
+  const ProcessResult run = run_ostd({"run", "--config", config.string(), "--frames", "30"});
+  ASSERT_EQ(run.status, 0) << run.err;
+  EXPECT_NE(run.err.find("4 markers in a layout"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("tracked 30 (100 %"), std::string::npos) << run.err;
+
+  const ProcessResult track = run_ostd(
+      {"track", "--config", config.string(), "--input", "sim:", "--frames", "3", "--json"});
+  ASSERT_EQ(track.status, 0) << track.err;
+  std::istringstream lines(track.out);
+  std::string line;
+  int frames = 0;
+  while (std::getline(lines, line)) {
+    const nlohmann::json j = nlohmann::json::parse(line);
+    ASSERT_TRUE(j.at("detected").get<bool>()) << line;
+    EXPECT_EQ(j.at("markers_used").get<int>(), 4) << line;
+    EXPECT_FALSE(j.at("ambiguous").get<bool>()) << line;
+    ++frames;
+  }
+  EXPECT_EQ(frames, 3);
+}
+
+// A frame without the marker: nothing of the case is drawn, only the red "lost" square
+// in the top-left corner (overlay/renderer.hpp), so the trainee knows why.
+TEST_F(Cli, ALostMarkerShowsTheLostIndicatorAndNothingElse) {
+  const fs::path images = dir_ / "frames";
+  fs::create_directories(images);
+  ASSERT_TRUE(
+      cv::imwrite((images / "0000.png").string(), cv::Mat(480, 640, CV_8UC1, cv::Scalar(128))));
+  const fs::path config = write("ostd.toml", test_config());
+  const fs::path png = dir_ / "display.png";
+  const ProcessResult r =
+      run_ostd({"run", "--config", config.string(), "--input", "images:" + images.string(),
+                "--frames", "1", "--png", png.string()});
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("tracked 0"), std::string::npos) << r.err;
+  const cv::Mat picture = cv::imread(png.string(), cv::IMREAD_COLOR);  // BGR
+  ASSERT_FALSE(picture.empty());
+  int red = 0, other = 0;
+  for (int y = 0; y < picture.rows; ++y) {
+    for (int x = 0; x < picture.cols; ++x) {
+      const cv::Vec3b p = picture.at<cv::Vec3b>(y, x);
+      if (p[2] > 200 && p[1] < 40 && p[0] < 40 && x < 40 && y < 40) {
+        ++red;
+      } else if (p[0] + p[1] + p[2] > 0) {
+        ++other;
+      }
+    }
+  }
+  EXPECT_GT(red, 20);
+  EXPECT_EQ(other, 0);
+}
+
+// A small marker far away and tilted in a noisy image: its two planar poses fit alike,
+// and the daemon draws them as unsure rather than as certain.
+TEST_F(Cli, AnAmbiguousPoseIsDrawnAsLowConfidence) {
+  const fs::path config =
+      write("ostd.toml", test_config("[camera]\nfps = 240.0\n[sim]\npath = \"static\"\n"
+                                     "distance_mm = 1200.0\ncenter_mm = [0.0, 0.0]\n"
+                                     "tilt_deg = [5.0, 2.5, 0.0]\nnoise_sigma = 6.0\n"));
+  const ProcessResult r = run_ostd({"run", "--config", config.string(), "--frames", "20"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(
+      r.err, m, std::regex("tracked ([0-9]+) \\([0-9.]+ %, low confidence ([0-9]+)")))
+      << r.err;
+  EXPECT_EQ(std::stoi(m[1]), 20) << r.err;
+  EXPECT_GE(std::stoi(m[2]), 10) << r.err;
 }
 
 TEST_F(Cli, MissingConfigNamesTheFile) {

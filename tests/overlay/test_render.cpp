@@ -5,6 +5,7 @@
 #include <Eigen/Geometry>
 
 #include <memory>
+#include <vector>
 
 #include "overlay/display.hpp"
 #include "overlay/renderer.hpp"
@@ -25,8 +26,11 @@ class Render : public ::testing::Test {
   // Draws `objects` once and reads the picture back.
   cv::Mat draw(const std::vector<SceneObject>& objects, const test::Matrix34d& P,
                TrackingState state = TrackingState::kTracking, double brightness = 1.0) {
+    return draw(objects, {P, state, brightness});
+  }
+  cv::Mat draw(const std::vector<SceneObject>& objects, const DrawParams& params) {
     Renderer renderer(*display_, objects);
-    renderer.draw({P, state, brightness});
+    renderer.draw(params);
     display_->present();
     return display_->read_pixels();
   }
@@ -93,7 +97,7 @@ TEST_F(Render, FiducialsLandWithinOnePixelOfTheirProjection) {
   RecordProperty("worst_centroid_error_px", std::to_string(worst));
 }
 
-TEST_F(Render, LostTrackingDrawsNothing) {
+TEST_F(Render, LostTrackingDrawsNothingOfTheCase) {
   const test::Matrix34d P = oblique_projection();
   const std::vector<SceneObject> objects = {
       test::unlit("big", test::square(60.0), Vector3f(1, 1, 1), Vector3d::Zero())};
@@ -101,8 +105,174 @@ TEST_F(Render, LostTrackingDrawsNothing) {
   renderer.draw({P, TrackingState::kTracking, 1.0});
   ASSERT_GT(test::lit_pixels(display_->read_pixels()), 1000) << "the square was not drawn";
   // The next frame, with tracking lost, must clear what the last one drew.
-  renderer.draw({P, TrackingState::kLost, 1.0});
+  renderer.draw({P, TrackingState::kLost, 1.0, false});
   EXPECT_EQ(test::lit_pixels(display_->read_pixels()), 0);
+}
+
+// The state indicator's square on the test display, and the picture in and around it.
+IndicatorRect indicator() {
+  return indicator_rect(kHeight);
+}
+
+bool in_indicator(int row, int col) {
+  const IndicatorRect r = indicator();
+  return row >= r.row && row < r.row + r.size && col >= r.column && col < r.column + r.size;
+}
+
+// Every pixel of the indicator's square, as a list of RGB values.
+std::vector<cv::Vec3b> indicator_pixels(const cv::Mat& picture) {
+  std::vector<cv::Vec3b> out;
+  for (int row = 0; row < picture.rows; ++row) {
+    for (int col = 0; col < picture.cols; ++col) {
+      if (!in_indicator(row, col)) continue;
+      const auto& p = picture.at<cv::Vec4b>(row, col);
+      out.emplace_back(p[0], p[1], p[2]);
+    }
+  }
+  return out;
+}
+
+// Lit pixels outside the indicator's square.
+int lit_pixels_outside_indicator(const cv::Mat& picture) {
+  int count = 0;
+  for (int row = 0; row < picture.rows; ++row) {
+    for (int col = 0; col < picture.cols; ++col) {
+      const auto& p = picture.at<cv::Vec4b>(row, col);
+      if (!in_indicator(row, col) && (p[0] != 0 || p[1] != 0 || p[2] != 0)) ++count;
+    }
+  }
+  return count;
+}
+
+// Sum of one channel over the picture outside the indicator's square.
+double channel_sum_outside_indicator(const cv::Mat& picture, int channel) {
+  double sum = 0;
+  for (int row = 0; row < picture.rows; ++row) {
+    for (int col = 0; col < picture.cols; ++col) {
+      if (!in_indicator(row, col)) sum += picture.at<cv::Vec4b>(row, col)[channel];
+    }
+  }
+  return sum;
+}
+
+TEST(IndicatorRect, IsFourPercentOfTheHeightInTheTopLeftCornerAndNeverTiny) {
+  const IndicatorRect r = indicator_rect(240);
+  EXPECT_EQ(r.size, 10);  // 4 % of 240 is 9.6
+  EXPECT_EQ(r.column, 10);
+  EXPECT_EQ(r.row, 10);
+  EXPECT_EQ(indicator_rect(1080).size, 43);
+  EXPECT_EQ(indicator_rect(100).size, 6);  // 4 px would be lost in the optics
+  EXPECT_EQ(indicator_rect(100).column, 6);
+}
+
+TEST_F(Render, LostTrackingShowsARedSquareInTheCornerAndNothingElse) {
+  const test::Matrix34d P = oblique_projection();
+  // A case big enough to cover the corner, so a stray drawing of it would show.
+  const std::vector<SceneObject> objects = {
+      test::unlit("big", test::square(200.0), Vector3f(1, 1, 1), Vector3d::Zero())};
+  const cv::Mat picture = draw(objects, P, TrackingState::kLost);
+  test::write_png(picture, "state_lost.png");
+  for (const cv::Vec3b& p : indicator_pixels(picture)) {
+    EXPECT_GE(p[0], 250);
+    EXPECT_EQ(p[1], 0);
+    EXPECT_EQ(p[2], 0);
+  }
+  EXPECT_EQ(lit_pixels_outside_indicator(picture), 0);
+  // Exactly the square: its pixel count and centre, not one pixel off in either direction.
+  const IndicatorRect r = indicator();
+  const test::Blob red = test::find_colour(picture, {255, 0, 0});
+  EXPECT_EQ(red.pixels, r.size * r.size);
+  EXPECT_NEAR(red.centroid.x(), r.column + (r.size - 1) / 2.0, 1e-9);
+  EXPECT_NEAR(red.centroid.y(), r.row + (r.size - 1) / 2.0, 1e-9);
+}
+
+TEST_F(Render, LostTrackingShowsTheIndicatorWithoutAnyObjects) {
+  const cv::Mat picture = draw({}, test::Matrix34d::Zero(), TrackingState::kLost);
+  EXPECT_EQ(test::find_colour(picture, {255, 0, 0}).pixels, indicator().size * indicator().size);
+  EXPECT_EQ(lit_pixels_outside_indicator(picture), 0);
+}
+
+TEST_F(Render, LowConfidenceDimsTheCaseAndShowsAnAmberSquare) {
+  const test::Matrix34d P = oblique_projection();
+  // Opaque, lit and translucent parts, like a case: the dimming must scale all of them.
+  SceneObject lit = test::unlit("lit", test::square(10.0), Vector3f(0.2f, 0.9f, 0.6f), {30, 0, 5});
+  lit.lit = true;
+  const std::vector<SceneObject> objects = {
+      test::unlit("veil", test::square(25.0), Vector3f(1, 1, 1), {0, 0, 10}, 0.5f),
+      test::unlit("patch", test::square(10.0), Vector3f(1.0f, 0.6f, 0.2f), Vector3d::Zero()), lit};
+  const cv::Mat tracking = draw(objects, P, TrackingState::kTracking);
+  const cv::Mat low = draw(objects, P, TrackingState::kLowConfidence);
+  test::write_png(low, "state_low_confidence.png");
+
+  for (const cv::Vec3b& p : indicator_pixels(low)) {
+    // Amber: red full, green three quarters, no blue.
+    EXPECT_GE(p[0], 250);
+    EXPECT_NEAR(p[1], 0.75 * 255, 2);
+    EXPECT_EQ(p[2], 0);
+  }
+  for (const cv::Vec3b& p : indicator_pixels(tracking)) EXPECT_EQ(p, cv::Vec3b(0, 0, 0));
+
+  // The same pixels lit, each at kLowConfidenceIntensity of its tracking colour.
+  const cv::Vec3b full = pixel(tracking, test::project(P, Vector3d::Zero()));
+  const cv::Vec3b dim = pixel(low, test::project(P, Vector3d::Zero()));
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_NEAR(dim[c], kLowConfidenceIntensity * full[c], 1.0) << "channel " << c;
+  }
+  EXPECT_EQ(lit_pixels_outside_indicator(low), test::lit_pixels(tracking));
+  for (int c = 0; c < 3; ++c) {
+    const double ratio =
+        channel_sum_outside_indicator(low, c) / channel_sum_outside_indicator(tracking, c);
+    EXPECT_NEAR(ratio, kLowConfidenceIntensity, 0.01) << "channel " << c;
+  }
+}
+
+TEST_F(Render, IndicatorStaysVisibleOverACaseThatCoversTheCorner) {
+  const test::Matrix34d P = oblique_projection();
+  const std::vector<SceneObject> objects = {
+      test::unlit("big", test::square(200.0), Vector3f(0, 0, 1), Vector3d::Zero())};
+  const cv::Mat tracking = draw(objects, P, TrackingState::kTracking);
+  for (const cv::Vec3b& p : indicator_pixels(tracking)) {
+    ASSERT_EQ(p, cv::Vec3b(0, 0, 255)) << "the case does not cover the corner";
+  }
+  const cv::Mat low = draw(objects, P, TrackingState::kLowConfidence);
+  for (const cv::Vec3b& p : indicator_pixels(low)) EXPECT_EQ(p, cv::Vec3b(255, 191, 0));
+  EXPECT_EQ(test::find_colour(low, {0, 0, 128}, 1).pixels,
+            kWidth * kHeight - indicator().size * indicator().size);
+}
+
+TEST_F(Render, TrackingLeavesTheCornerBlack) {
+  const test::Matrix34d P = oblique_projection();
+  const std::vector<SceneObject> objects = {
+      test::unlit("patch", test::square(10.0), Vector3f(1, 1, 1), Vector3d::Zero())};
+  const cv::Mat picture = draw(objects, P, TrackingState::kTracking);
+  ASSERT_GT(test::lit_pixels(picture), 100) << "the patch was not drawn";
+  for (const cv::Vec3b& p : indicator_pixels(picture)) EXPECT_EQ(p, cv::Vec3b(0, 0, 0));
+}
+
+TEST_F(Render, IndicatorCanBeTurnedOff) {
+  const test::Matrix34d P = oblique_projection();
+  const std::vector<SceneObject> objects = {
+      test::unlit("patch", test::square(10.0), Vector3f(1, 1, 1), Vector3d::Zero())};
+  EXPECT_EQ(test::lit_pixels(draw(objects, {P, TrackingState::kLost, 1.0, false})), 0);
+  const cv::Mat low = draw(objects, {P, TrackingState::kLowConfidence, 1.0, false});
+  EXPECT_GT(test::lit_pixels(low), 100) << "the dimmed case is still drawn";
+  for (const cv::Vec3b& p : indicator_pixels(low)) EXPECT_EQ(p, cv::Vec3b(0, 0, 0));
+}
+
+TEST_F(Render, BrightnessScalesTheIndicatorAndZeroDrawsNothingInAnyState) {
+  const test::Matrix34d P = oblique_projection();
+  const std::vector<SceneObject> objects = {
+      test::unlit("patch", test::square(10.0), Vector3f(1, 1, 1), Vector3d::Zero())};
+  for (const TrackingState state :
+       {TrackingState::kTracking, TrackingState::kLowConfidence, TrackingState::kLost}) {
+    SCOPED_TRACE(static_cast<int>(state));
+    EXPECT_EQ(test::lit_pixels(draw(objects, P, state, 0.0)), 0);
+  }
+  const cv::Mat half = draw(objects, P, TrackingState::kLost, 0.5);
+  for (const cv::Vec3b& p : indicator_pixels(half)) {
+    EXPECT_NEAR(p[0], 128, 1);
+    EXPECT_EQ(p[1], 0);
+  }
 }
 
 TEST_F(Render, BrightnessMultipliesAnUnlitColour) {

@@ -1,3 +1,8 @@
 add_executable(test_tracking test_tracking.cpp)
-target_link_libraries(test_tracking PRIVATE GTest::gtest_main ostd_tracking ostd_capture ostd_common)
-gtest_discover_tests(test_tracking DISCOVERY_TIMEOUT 30)
+target_link_libraries(test_tracking
+  PRIVATE GTest::gtest_main ostd_tracking ostd_capture ostd_config ostd_common)
+gtest_discover_tests(test_tracking TEST_PREFIX "tracking." DISCOVERY_TIMEOUT 30)
+
+add_executable(test_pose_filter test_pose_filter.cpp)
+target_link_libraries(test_pose_filter PRIVATE GTest::gtest_main ostd_tracking ostd_common)
+gtest_discover_tests(test_pose_filter TEST_PREFIX "tracking." DISCOVERY_TIMEOUT 30)

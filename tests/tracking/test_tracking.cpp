@@ -2,12 +2,17 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <utility>
+#include <vector>
 
 #include <Eigen/Geometry>
 #include <opencv2/aruco.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "daemon/capture/frame_source.hpp"
+#include "daemon/capture/sim_scene.hpp"
 #include "daemon/common/error.hpp"
+#include "daemon/config/config_parser.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
 
 namespace ostd::tracking {
@@ -140,6 +145,202 @@ TEST(MarkerTracker, PoseOnTheSimulatedXyTableIsWithinBounds) {
   RecordProperty("worst_lateral_mm", std::to_string(worst_lateral));
   RecordProperty("worst_depth_mm", std::to_string(worst_depth));
   RecordProperty("worst_rotation_deg", std::to_string(worst_rotation));
+}
+
+// Counts the frames whose rotation is further than `flip_deg` from the truth: the
+// planar ambiguity's other pose, a mirror tilt about the line of sight.
+struct FlipCount {
+  int frames = 0;
+  int flips = 0;
+  int ambiguous = 0;
+};
+FlipCount count_flips(const config::SimConfig& sim, bool temporal, double flip_deg) {
+  config::CameraConfig camera;
+  config::TrackingConfig tracking;
+  std::unique_ptr<capture::FrameSource> source =
+      capture::open_source("sim:", camera, sim, tracking);
+  TrackerOptions options;
+  options.temporal_disambiguation = temporal;
+  MarkerTracker tracker(tracking, table1(), model::Distortion{}, options);
+  FlipCount count;
+  while (std::optional<capture::Frame> frame = source->next()) {
+    const TrackResult r = tracker.track(frame->gray);
+    if (!r.detected) continue;
+    ++count.frames;
+    if (rotation_error_deg(r.T_cam_marker, *frame->T_cam_marker_truth) > flip_deg) ++count.flips;
+    if (r.ambiguous) ++count.ambiguous;
+  }
+  return count;
+}
+
+// A small marker far away, tilted, in a noisy image: its two IPPE poses reproject within
+// the corner noise of each other, so taking the better-fitting one each frame (what
+// OpenCV does) flips the tilt back and forth. Temporal consistency keeps the pose the
+// first frame settled on.
+TEST(MarkerTracker, TemporalConsistencyKeepsThePlanarAmbiguityFromFlipping) {
+  config::SimConfig sim;
+  sim.path = "static";
+  sim.steps = 1;
+  sim.frames_per_step = 8;   // 8 · (4 + 1) = 40 frames
+  sim.distance_mm = 1200.0;  // the 50 mm marker is 22 px wide
+  sim.center_mm = {0.0, 0.0};
+  sim.tilt_deg = {5.0, 2.5, 0.0};
+  sim.noise_sigma = 6.0;
+  const double flip_deg = 7.5;  // the mirror pose is ~11° away; noise gives 1–3°
+  const FlipCount raw = count_flips(sim, false, flip_deg);
+  const FlipCount kept = count_flips(sim, true, flip_deg);
+  RecordProperty("flips_without", raw.flips);
+  RecordProperty("flips_with", kept.flips);
+  ASSERT_GE(raw.frames, 35);
+  ASSERT_GE(kept.frames, 35);
+  // The case the feature is for must occur here, or this test proves nothing.
+  EXPECT_GE(raw.flips, 3) << "the set-up no longer produces ambiguous frames";
+  // With history the first frame's choice is kept: all frames agree with it. When the
+  // first frame chose wrong, all are flipped; either way the pose does not jump.
+  EXPECT_TRUE(kept.flips == 0 || kept.flips == kept.frames)
+      << kept.flips << " of " << kept.frames << " frames flipped";
+  // And the tracker says what it is: a pose the frames cannot confirm.
+  EXPECT_GE(kept.ambiguous, kept.frames / 2);
+}
+
+// The same marker near and turned further: the wrong pose reprojects pixels off, so the
+// pose is never called ambiguous and never flips.
+TEST(MarkerTracker, AClearlyTiltedMarkerIsNotAmbiguous) {
+  config::SimConfig sim;
+  sim.path = "static";
+  sim.steps = 1;
+  sim.frames_per_step = 4;  // 20 frames
+  sim.center_mm = {0.0, 0.0};
+  sim.tilt_deg = {30.0, 15.0, 0.0};
+  const FlipCount r = count_flips(sim, true, 2.0);
+  ASSERT_EQ(r.frames, 20);
+  EXPECT_EQ(r.flips, 0);
+  EXPECT_EQ(r.ambiguous, 0);
+}
+
+// A rigid layout of four markers around the jaw model, in the case frame's plane: the
+// first is the case's 50 mm marker at the origin, three 30 mm markers sit around it.
+std::vector<config::LayoutMarker> four_marker_layout() {
+  const auto place = [](int id, double size, double x, double y, double rz) {
+    config::LayoutMarker m;
+    m.id = id;
+    m.size_mm = size;
+    m.T_case_marker = config::marker_from_object({x, y, 0.0}, {0.0, 0.0, rz});
+    return m;
+  };
+  return {place(0, 50, 0, 0, 0), place(1, 30, -70, -55, 90), place(2, 30, 70, -55, 0),
+          place(3, 30, 0, -110, 180)};
+}
+
+struct LayoutErrors {
+  int frames = 0;
+  int detected = 0;
+  int min_used = 1000;
+  double worst_translation_mm = 0;
+  double worst_rotation_deg = 0;
+  double mean_rotation_deg = 0;
+};
+
+// Tracks `frames` simulated frames of the layout; `hide` paints over the quad of that
+// layout marker (its white square) with the plate's grey before tracking.
+LayoutErrors track_layout(const std::vector<config::LayoutMarker>& shown,
+                          const std::vector<config::LayoutMarker>& tracked_layout, int hide = -1) {
+  config::CameraConfig camera;
+  config::SimConfig sim;
+  sim.path = "static";
+  sim.steps = 1;
+  sim.frames_per_step = 4;       // 20 frames
+  sim.center_mm = {0.0, -40.0};  // the layout spans case y from -135 to 42 mm
+  sim.tilt_deg = {20.0, -10.0, 0.0};
+  config::TrackingConfig tracking;
+  tracking.marker_ids = {0, 1, 2, 3};
+  std::unique_ptr<capture::FrameSource> source =
+      capture::open_source("sim:", camera, sim, tracking, shown);
+  MarkerTracker tracker(tracking, table1(), model::Distortion{}, TrackerOptions{}, tracked_layout);
+  const capture::SimCamera sim_camera = capture::SimCamera::from(sim);
+  LayoutErrors e;
+  while (std::optional<capture::Frame> frame = source->next()) {
+    ++e.frames;
+    const Eigen::Matrix4d& truth = *frame->T_cam_marker_truth;
+    if (hide >= 0) {
+      const config::LayoutMarker& m = shown[static_cast<std::size_t>(hide)];
+      Eigen::Matrix4d T_case_marker;
+      for (int r = 0; r < 16; ++r) T_case_marker(r / 4, r % 4) = m.T_case_marker[r];
+      std::vector<cv::Point> quad;
+      const double h = 0.5 * m.size_mm + 0.25 * m.size_mm;  // the quiet zone too
+      for (const auto& [x, y] : {std::pair{-h, h}, {h, h}, {h, -h}, {-h, -h}}) {
+        const Eigen::Vector4d p = truth * T_case_marker * Eigen::Vector4d(x, y, 0, 1);
+        const Eigen::Vector2d uv = sim_camera.project(p.head<3>());
+        quad.emplace_back(static_cast<int>(uv.x()), static_cast<int>(uv.y()));
+      }
+      cv::fillConvexPoly(frame->gray, quad, cv::Scalar(180));
+    }
+    const TrackResult r = tracker.track(frame->gray);
+    if (!r.detected) continue;
+    ++e.detected;
+    e.min_used = std::min(e.min_used, r.markers_used);
+    const Eigen::Vector3d d = r.T_cam_marker.topRightCorner<3, 1>() - truth.topRightCorner<3, 1>();
+    e.worst_translation_mm = std::max(e.worst_translation_mm, d.norm());
+    const double rot = rotation_error_deg(r.T_cam_marker, truth);
+    e.worst_rotation_deg = std::max(e.worst_rotation_deg, rot);
+    e.mean_rotation_deg += rot;
+  }
+  if (e.detected > 0) e.mean_rotation_deg /= e.detected;
+  return e;
+}
+
+// All four markers fit one pose, and the corners of all of them make it better than the
+// case marker's alone: the rotation of a single 50 mm square at 400 mm is its weakest part.
+TEST(MarkerTracker, ARigidLayoutUsesEveryMarkerAndBeatsOneMarker) {
+  const std::vector<config::LayoutMarker> layout = four_marker_layout();
+  const LayoutErrors all = track_layout(layout, layout);
+  const LayoutErrors one = track_layout(layout, {layout[0]});
+  RecordProperty("mean_rotation_deg_layout", std::to_string(all.mean_rotation_deg));
+  RecordProperty("mean_rotation_deg_one", std::to_string(one.mean_rotation_deg));
+  ASSERT_EQ(all.detected, all.frames);
+  ASSERT_EQ(one.detected, one.frames);
+  EXPECT_EQ(all.min_used, 4);
+  EXPECT_EQ(one.min_used, 1);
+  EXPECT_LT(all.worst_translation_mm, 1.0);
+  EXPECT_LT(all.worst_rotation_deg, 0.3);
+  EXPECT_LT(all.mean_rotation_deg, 0.5 * one.mean_rotation_deg);
+}
+
+// A hand over the case marker: the others carry the pose, in the same case frame.
+TEST(MarkerTracker, ThePoseSurvivesAHiddenMarker) {
+  const std::vector<config::LayoutMarker> layout = four_marker_layout();
+  const LayoutErrors e = track_layout(layout, layout, /*hide=*/0);
+  ASSERT_EQ(e.detected, e.frames);
+  EXPECT_EQ(e.min_used, 3);
+  EXPECT_LT(e.worst_translation_mm, 1.5);
+  EXPECT_LT(e.worst_rotation_deg, 0.5);
+}
+
+// A marker that is not where the layout says (knocked off, or a typo in the case) must
+// not pull the pose: its corners do not fit, and the pose comes from the largest marker.
+TEST(MarkerTracker, AMarkerOffItsPlaceInTheLayoutIsLeftOut) {
+  const std::vector<config::LayoutMarker> shown = four_marker_layout();
+  std::vector<config::LayoutMarker> configured = shown;
+  configured[2].T_case_marker = config::marker_from_object({80.0, -55.0, 0.0}, {0.0, 0.0, 0.0});
+  const LayoutErrors e = track_layout(shown, configured);
+  ASSERT_EQ(e.detected, e.frames);
+  EXPECT_LT(e.min_used, 4);
+  EXPECT_LT(e.worst_translation_mm, 1.5);
+  EXPECT_LT(e.worst_rotation_deg, 1.0);
+}
+
+// Layout markers the tracker cannot use are refused by name.
+TEST(MarkerTracker, ALayoutMarkerOutsideTheDictionaryIsRefused) {
+  std::vector<config::LayoutMarker> layout = four_marker_layout();
+  layout[1].id = 50;  // DICT_4X4_50 has 0..49
+  try {
+    MarkerTracker tracker(config::TrackingConfig{}, table1(), model::Distortion{}, {}, layout);
+    FAIL() << "accepted marker 50";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("marker 50 (layout entry 2) is not in DICT_4X4_50"),
+              std::string::npos)
+        << e.what();
+  }
 }
 
 }  // namespace
