@@ -11,6 +11,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "daemon/calibration/camera_calibration.hpp"
 #include "daemon/common/error.hpp"
 #include "daemon/model/transform.hpp"
 
@@ -212,23 +213,20 @@ TargetView measure_file(const fs::path& file, const EyeCalibrationTarget& target
 }  // namespace
 
 CheckerboardTarget parse_checkerboard_spec(const std::string& spec) {
+  // The board syntax is calibrate camera's; what calibrate eye adds is that the board
+  // must be a checkerboard whose orientation is defined up to a half turn.
+  const BoardSpec board = parse_board_spec(spec);
   const std::string expected =
-      "expected checkerboard:COLSxROWS:SQUARE_MM with COLS ≠ ROWS inner corners (each ≥ 2) "
-      "and a square side > 0 mm, e.g. checkerboard:9x6:25";
-  const std::string_view s(spec);
-  const std::string_view prefix = "checkerboard:";
-  if (s.substr(0, prefix.size()) != prefix) throw Error("--board \"" + spec + "\": " + expected);
-  const std::string_view rest = s.substr(prefix.size());
-  const std::size_t x = rest.find('x'), colon = rest.find(':');
-  CheckerboardTarget board;
-  if (x == std::string_view::npos || colon == std::string_view::npos || colon < x ||
-      !parse_int(rest.substr(0, x), board.cols) ||
-      !parse_int(rest.substr(x + 1, colon - x - 1), board.rows) ||
-      !parse_double(rest.substr(colon + 1), board.square_mm) || board.cols < 2 || board.rows < 2 ||
-      board.cols == board.rows || !(board.square_mm > 0.0)) {
-    throw Error("--board \"" + spec + "\": " + expected);
+      "; expected checkerboard:COLSxROWS:SQUARE_MM with COLS ≠ ROWS inner corners, e.g. "
+      "checkerboard:9x6:25";
+  if (board.kind != BoardKind::kCheckerboard) {
+    throw Error("board \"" + spec + "\": calibrate eye takes a checkerboard" + expected);
   }
-  return board;
+  if (board.cols == board.rows) {
+    throw Error("board \"" + spec + "\": a square corner grid looks the same turned by a " +
+                "quarter turn" + expected);
+  }
+  return {board.cols, board.rows, board.square_mm};
 }
 
 MarkerSpec parse_marker_spec(const std::string& spec) {

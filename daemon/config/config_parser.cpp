@@ -573,6 +573,7 @@ void read_tracking(Checker& c, TableReader t, TrackingConfig& tracking) {
       return;
     }
     std::vector<std::string_view> names;
+    names.reserve(kDictionaries.size());
     for (const DictionaryInfo& d : kDictionaries) names.push_back(d.name);
     std::string hint = Checker::did_you_mean(*s, names);
     if (hint.empty()) hint = Checker::did_you_mean("DICT_" + *s, names);

@@ -14,6 +14,7 @@
 #include "daemon/tracking/pose_filter.hpp"
 #include "overlay/display.hpp"
 #include "overlay/renderer.hpp"
+#include "tests/bench/allocation_counter.hpp"
 
 namespace {
 
@@ -31,24 +32,52 @@ void BM_SimCapture640x480(benchmark::State& state) {
 }
 BENCHMARK(BM_SimCapture640x480)->Unit(benchmark::kMillisecond);
 
-void BM_Track640x480(benchmark::State& state) {
-  config::Config cfg = shipped_config();
-  auto source = capture::open_source("sim:", cfg.camera, cfg.sim, cfg.tracking);
-  const capture::Frame frame = *source->next();
+model::Intrinsics sim_intrinsics(const config::SimConfig& sim) {
   model::Intrinsics k;
-  k.fx = cfg.sim.intrinsics[0];
-  k.skew = cfg.sim.intrinsics[1];
-  k.cx = cfg.sim.intrinsics[2];
-  k.fy = cfg.sim.intrinsics[3];
-  k.cy = cfg.sim.intrinsics[4];
-  tracking::MarkerTracker tracker(cfg.tracking, k, model::Distortion{});
+  k.fx = sim.intrinsics[0];
+  k.skew = sim.intrinsics[1];
+  k.cx = sim.intrinsics[2];
+  k.fy = sim.intrinsics[3];
+  k.cy = sim.intrinsics[4];
+  return k;
+}
+
+// Tracking one frame of the case on the shipped config's simulated camera: the daemon's
+// options (search window around the last pose, half-size detection), or whole frames at
+// full size; with the example case's one marker, or its four-marker board.
+void track_benchmark(benchmark::State& state, bool daemon_options, const char* case_file) {
+  config::Config cfg = shipped_config();
+  const config::Case c =
+      app::load_case(std::filesystem::path(OSTD_SOURCE_DIR) / case_file, cfg.tracking.dictionary);
+  auto source = capture::open_source("sim:", cfg.camera, cfg.sim, cfg.tracking, c.markers);
+  const capture::Frame frame = *source->next();
+  tracking::TrackerOptions options;
+  if (daemon_options) options = tracking::tracker_options(cfg.tracking);
+  tracking::MarkerTracker tracker(cfg.tracking, sim_intrinsics(cfg.sim), model::Distortion{},
+                                  options, c.markers);
+  for (int i = 0; i < 3; ++i) tracker.track(frame.gray);  // the steady state
+  const uint64_t allocations_before = bench::allocations_so_far();
   for (auto _ : state) {
     const tracking::TrackResult r = tracker.track(frame.gray);
     if (!r.detected) state.SkipWithError("marker not found");
     benchmark::DoNotOptimize(r.T_cam_marker);
   }
+  state.counters["allocs/frame"] =
+      static_cast<double>(bench::allocations_so_far() - allocations_before) /
+      static_cast<double>(state.iterations());
+}
+void BM_Track640x480(benchmark::State& state) {
+  track_benchmark(state, true, "config/cases/example/case.toml");
+}
+void BM_Track640x480FullFrame(benchmark::State& state) {
+  track_benchmark(state, false, "config/cases/example/case.toml");
+}
+void BM_TrackBoard640x480(benchmark::State& state) {
+  track_benchmark(state, true, "config/cases/example/board.toml");
 }
 BENCHMARK(BM_Track640x480)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Track640x480FullFrame)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TrackBoard640x480)->Unit(benchmark::kMillisecond);
 
 void BM_RenderExampleCase430x240(benchmark::State& state) {
   const app::Session session =
@@ -86,12 +115,16 @@ void BM_PoseFilterUpdate(benchmark::State& state) {
   tracking::PoseFilter filter;
   int64_t t_us = 0;
   std::size_t i = 0;
+  const uint64_t allocations_before = bench::allocations_so_far();
   for (auto _ : state) {
     t_us += 33333;
     benchmark::DoNotOptimize(filter.update(poses[i], t_us));
     benchmark::DoNotOptimize(filter.predict(t_us + 40000));
     i = (i + 1) % poses.size();
   }
+  state.counters["allocs/frame"] =
+      static_cast<double>(bench::allocations_so_far() - allocations_before) /
+      static_cast<double>(state.iterations());
 }
 BENCHMARK(BM_PoseFilterUpdate);
 

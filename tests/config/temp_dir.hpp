@@ -28,7 +28,7 @@ class TempDir {
 
   // Writes `text` to path()/relative, creating folders, and returns the full path.
   std::filesystem::path write(const std::filesystem::path& relative, std::string_view text) const {
-    const std::filesystem::path file = path_ / relative;
+    std::filesystem::path file = path_ / relative;
     std::filesystem::create_directories(file.parent_path());
     std::ofstream(file, std::ios::binary) << text;
     return file;

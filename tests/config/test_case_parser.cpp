@@ -18,6 +18,7 @@ using Vec4 = std::array<double, 4>;
 
 std::vector<std::string> messages(const std::vector<Diagnostic>& problems) {
   std::vector<std::string> out;
+  out.reserve(problems.size());
   for (const Diagnostic& d : problems) out.push_back(d.to_string());
   return out;
 }

@@ -210,7 +210,7 @@ TEST_F(Cli, ALostMarkerShowsTheLostIndicatorAndNothingElse) {
   int red = 0, other = 0;
   for (int y = 0; y < picture.rows; ++y) {
     for (int x = 0; x < picture.cols; ++x) {
-      const cv::Vec3b p = picture.at<cv::Vec3b>(y, x);
+      const cv::Vec3b& p = picture.at<cv::Vec3b>(y, x);
       if (p[2] > 200 && p[1] < 40 && p[0] < 40 && x < 40 && y < 40) {
         ++red;
       } else if (p[0] + p[1] + p[2] > 0) {
