@@ -56,6 +56,7 @@ bench: deps
 	$(MAKE) --no-print-directory build
 	$(BUILD)/bin/bench_pipeline
 	$(OSTD) bench accuracy --config $(CONFIG) --plot $(BUILD)/accuracy.png
+	$(OSTD) bench accuracy --config $(CONFIG) --case config/cases/example/board.toml --plot $(BUILD)/accuracy-board.png
 	$(OSTD) bench tracking --config $(CONFIG)
 	$(OSTD) bench soak --config $(CONFIG) --frames 3000
 

@@ -20,6 +20,7 @@ namespace {
 struct BenchArgs {
   std::filesystem::path config = default_config_path();
   std::filesystem::path plot;
+  std::filesystem::path case_file;  // accuracy: the case whose markers are tracked
   bool quick = false;
   int frames = 255;
 };
@@ -44,13 +45,18 @@ int bench_accuracy(const BenchArgs& args) {
   return guarded("accuracy", [&] {
     const config::Config cfg = load_config(args.config);
     const model::Calibration calibration = calibration::load_calibration(cfg.calibration_file);
+    const config::Case case_file =
+        load_case(args.case_file.empty() ? cfg.case_file : args.case_file, cfg.tracking.dictionary);
     const bench::ExperimentOptions options =
-        bench::default_experiment(cfg, calibration, args.quick);
+        bench::default_experiment(cfg, calibration, args.quick, case_file.markers);
     const std::vector<bench::ConditionResult> rows = bench::run_accuracy_experiment(options);
     bench::print_accuracy_table(std::cout, options, rows);
-    std::cout << '\n';
-    bench::print_refinement_table(
-        std::cout, bench::compare_refinements(options, {"clean", "noise", "defocus"}));
+    // The choice of corner refinement is a matter of one marker's corners.
+    if (options.layout.empty()) {
+      std::cout << '\n';
+      bench::print_refinement_table(
+          std::cout, bench::compare_refinements(options, {"clean", "noise", "defocus"}));
+    }
     if (!args.plot.empty()) {
       bench::write_fig8_plot(args.plot, rows, "noise");
       std::cout << "\nFig. 8 plot (condition noise): " << args.plot.string() << '\n';
@@ -89,6 +95,8 @@ void add_bench_commands(CLI::App& app, int& status) {
   accuracy->add_option("--config", args->config, "Configuration file")->capture_default_str();
   accuracy->add_option("--plot", args->plot, "Write the Fig. 8 plot to this PNG file");
   accuracy->add_flag("--quick", args->quick, "2 frames per table position instead of 15");
+  accuracy->add_option("--case", args->case_file,
+                       "Track this case's marker layout (default: the config's case)");
   accuracy->callback([args, &status] { status = bench_accuracy(*args); });
 
   CLI::App* speed = bench->add_subcommand(

@@ -36,6 +36,25 @@ std::array<Eigen::Vector3d, 4> marker_corners(double side) {
           Eigen::Vector3d(-h, -h, 0)};
 }
 
+// Corners A–D of the experiment's marker in the case frame: the one marker, or the layout
+// marker at the origin (else the first), placed by its T_case_marker.
+std::array<Eigen::Vector3d, 4> experiment_corners(const ExperimentOptions& o) {
+  if (o.layout.empty()) return marker_corners(o.tracking.marker_size_mm);
+  const config::LayoutMarker* m = &o.layout.front();
+  for (const config::LayoutMarker& candidate : o.layout) {
+    if (candidate.T_case_marker[3] == 0 && candidate.T_case_marker[7] == 0 &&
+        candidate.T_case_marker[11] == 0) {
+      m = &candidate;
+      break;
+    }
+  }
+  Eigen::Matrix4d T;
+  for (int i = 0; i < 16; ++i) T(i / 4, i % 4) = m->T_case_marker[static_cast<std::size_t>(i)];
+  std::array<Eigen::Vector3d, 4> corners = marker_corners(m->size_mm);
+  for (Eigen::Vector3d& c : corners) c = T.topLeftCorner<3, 3>() * c + T.topRightCorner<3, 1>();
+  return corners;
+}
+
 // The spread of 3-D positions: the RMS over x, y, z of their standard deviations.
 struct Spread {
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
@@ -64,8 +83,8 @@ ConditionResult run_condition(const ExperimentOptions& o, const CameraSetup& cam
   // The tracker gets the camera the frames were rendered with: this experiment measures
   // tracking, not calibration.
   tracking::MarkerTracker tracker(o.tracking, intrinsics_of(camera.sim), distortion_of(camera.sim),
-                                  o.tracker);
-  const std::array<Eigen::Vector3d, 4> corners = marker_corners(o.tracking.marker_size_mm);
+                                  o.tracker, o.layout);
+  const std::array<Eigen::Vector3d, 4> corners = experiment_corners(o);
   const std::vector<int> sweep = capture::xy_table_sweep(o.sim.steps);
   const std::set<int> positions(sweep.begin(), sweep.end());
   std::map<int, std::array<double, 8>> corner_sum;  // per step: x A–D, y A–D
@@ -189,10 +208,12 @@ std::vector<ImageCondition> standard_conditions() {
 }
 
 ExperimentOptions default_experiment(const config::Config& config,
-                                     const model::Calibration& calibration, bool quick) {
+                                     const model::Calibration& calibration, bool quick,
+                                     const std::vector<config::LayoutMarker>& layout) {
   ExperimentOptions o;
   o.sim = config.sim;
   o.tracking = config.tracking;
+  o.layout = layout;
   o.calibration = calibration;
   o.conditions = standard_conditions();
   o.cameras = {scaled_camera(config.sim, 640, 480), scaled_camera(config.sim, 1280, 720)};
@@ -219,7 +240,7 @@ Stats stats_of(std::vector<double> v) {
 std::vector<ConditionResult> run_accuracy_experiment(const ExperimentOptions& o) {
   std::vector<ConditionResult> rows;
   for (const CameraSetup& camera : o.cameras) {
-    ConditionedSim sim(camera, o.tracking);
+    ConditionedSim sim(camera, o.tracking, o.layout);
     uint64_t seed = static_cast<uint64_t>(o.sim.seed) << 32;
     for (const ImageCondition& condition : o.conditions) {
       rows.push_back(run_condition(o, camera, sim, condition, seed));
@@ -232,12 +253,15 @@ std::vector<ConditionResult> run_accuracy_experiment(const ExperimentOptions& o)
 void print_accuracy_table(std::ostream& out, const ExperimentOptions& o,
                           const std::vector<ConditionResult>& rows) {
   char line[400];
-  out << "ostd bench accuracy: " << o.tracking.marker_size_mm << " mm marker at "
-      << o.sim.distance_mm << " mm, XY table +-" << o.sim.steps * o.sim.step_mm << " mm in "
-      << o.sim.step_mm << " mm steps, " << o.frames_per_step << " frames per position, "
-      << o.jitter_frames << " still frames; corner refinement "
-      << tracking::to_string(o.tracker.refinement) << "; implant site (" << o.implant_site_mm.x()
-      << ", " << o.implant_site_mm.y() << ", " << o.implant_site_mm.z() << ") mm\n";
+  const std::string target = o.layout.empty()
+                                 ? fixed(o.tracking.marker_size_mm, 0) + " mm marker"
+                                 : "layout of " + std::to_string(o.layout.size()) + " markers";
+  out << "ostd bench accuracy: " << target << " at " << o.sim.distance_mm << " mm, XY table +-"
+      << o.sim.steps * o.sim.step_mm << " mm in " << o.sim.step_mm << " mm steps, "
+      << o.frames_per_step << " frames per position, " << o.jitter_frames
+      << " still frames; corner refinement " << tracking::to_string(o.tracker.refinement)
+      << "; implant site (" << o.implant_site_mm.x() << ", " << o.implant_site_mm.y() << ", "
+      << o.implant_site_mm.z() << ") mm\n";
   out << "errors against the rendered truth: mean p95 max; jitter = std-dev of the position "
          "with the marker still (3-D), raw and after the pose filter; registration = implant "
          "site on the microdisplay\n";

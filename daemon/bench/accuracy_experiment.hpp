@@ -15,6 +15,7 @@
 #include <Eigen/Core>
 
 #include "daemon/bench/sim_frames.hpp"
+#include "daemon/config/case.hpp"
 #include "daemon/config/config.hpp"
 #include "daemon/model/calibration.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
@@ -25,6 +26,10 @@ namespace ostd::bench {
 struct ExperimentOptions {
   config::SimConfig sim;  // the 640×480 set-up: distance, table path, intrinsics, seed
   config::TrackingConfig tracking;
+  // Empty: the one marker of `tracking`. Else a case's marker layout, tracked as the
+  // daemon tracks it; corners A–D are then those of the layout marker at the case
+  // frame's origin (the case marker) or, without one there, of the first marker.
+  std::vector<config::LayoutMarker> layout;
   model::Calibration calibration;  // the display projection for the registration error
   tracking::TrackerOptions tracker;
   tracking::PoseFilterOptions filter;  // for the filtered jitter, frames at camera.fps
@@ -43,7 +48,8 @@ struct ExperimentOptions {
 std::vector<ImageCondition> standard_conditions();
 
 ExperimentOptions default_experiment(const config::Config& config,
-                                     const model::Calibration& calibration, bool quick);
+                                     const model::Calibration& calibration, bool quick,
+                                     const std::vector<config::LayoutMarker>& layout = {});
 
 struct Stats {
   double mean = 0, p95 = 0, max = 0;

@@ -66,9 +66,10 @@ CameraSetup scaled_camera(const config::SimConfig& sim, int width, int height) {
   return c;
 }
 
-ConditionedSim::ConditionedSim(const CameraSetup& camera, const config::TrackingConfig& tracking)
+ConditionedSim::ConditionedSim(const CameraSetup& camera, const config::TrackingConfig& tracking,
+                               const std::vector<config::LayoutMarker>& layout)
     : setup_(camera),
-      scene_(camera.width, camera.height, at_unit_exposure(camera.sim), tracking),
+      scene_(camera.width, camera.height, at_unit_exposure(camera.sim), tracking, layout),
       pixel_scale_(camera.sim.intrinsics[0] / 520.7812) {
   ramp_.create(camera.height, camera.width, CV_32F);
 }

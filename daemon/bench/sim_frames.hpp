@@ -5,11 +5,13 @@
 #include <cstdint>
 #include <map>
 #include <string>
+#include <vector>
 
 #include <Eigen/Core>
 #include <opencv2/core/mat.hpp>
 
 #include "daemon/capture/sim_scene.hpp"
+#include "daemon/config/case.hpp"
 #include "daemon/config/config.hpp"
 #include "daemon/model/camera.hpp"
 
@@ -42,7 +44,10 @@ model::Distortion distortion_of(const config::SimConfig& sim);
 
 class ConditionedSim {
  public:
-  ConditionedSim(const CameraSetup& camera, const config::TrackingConfig& tracking);
+  // `layout` empty: the one marker of `tracking`; else the case's markers, and the poses
+  // are then the case frame's.
+  ConditionedSim(const CameraSetup& camera, const config::TrackingConfig& tracking,
+                 const std::vector<config::LayoutMarker>& layout = {});
 
   // The grey frame (CV_8UC1) with the table at `table_step` under `condition`; the
   // noise is drawn from `seed` alone. The truth is pose(table_step): a motion blur is

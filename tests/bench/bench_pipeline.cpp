@@ -8,6 +8,7 @@
 #include <random>
 
 #include "daemon/app/session.hpp"
+#include "daemon/bench/sim_frames.hpp"
 #include "daemon/capture/frame_source.hpp"
 #include "daemon/model/calibration.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
@@ -32,16 +33,6 @@ void BM_SimCapture640x480(benchmark::State& state) {
 }
 BENCHMARK(BM_SimCapture640x480)->Unit(benchmark::kMillisecond);
 
-model::Intrinsics sim_intrinsics(const config::SimConfig& sim) {
-  model::Intrinsics k;
-  k.fx = sim.intrinsics[0];
-  k.skew = sim.intrinsics[1];
-  k.cx = sim.intrinsics[2];
-  k.fy = sim.intrinsics[3];
-  k.cy = sim.intrinsics[4];
-  return k;
-}
-
 // Tracking one frame of the case on the shipped config's simulated camera: the daemon's
 // options (search window around the last pose, half-size detection), or whole frames at
 // full size; with the example case's one marker, or its four-marker board.
@@ -53,7 +44,7 @@ void track_benchmark(benchmark::State& state, bool daemon_options, const char* c
   const capture::Frame frame = *source->next();
   tracking::TrackerOptions options;
   if (daemon_options) options = tracking::tracker_options(cfg.tracking);
-  tracking::MarkerTracker tracker(cfg.tracking, sim_intrinsics(cfg.sim), model::Distortion{},
+  tracking::MarkerTracker tracker(cfg.tracking, bench::intrinsics_of(cfg.sim), model::Distortion{},
                                   options, c.markers);
   for (int i = 0; i < 3; ++i) tracker.track(frame.gray);  // the steady state
   const uint64_t allocations_before = bench::allocations_so_far();

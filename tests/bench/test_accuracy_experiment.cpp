@@ -128,6 +128,33 @@ TEST(PoseFilterOnTheExperiment, TheFilterCutsTheStillMarkersJitter) {
   RecordProperty("jitter_filtered_mm", std::to_string(r.jitter_filtered_mm));
 }
 
+// The example case's four-marker board against its one marker, on the condition where one
+// marker misses the rotation goal (strong noise): the board's corners pin the tilt down.
+TEST(MarkerBoardOnTheExperiment, TheBoardMeetsTheRotationGoalWhereOneMarkerMissesIt) {
+  ExperimentOptions o = quick_experiment();
+  o.cameras.resize(1);
+  o.conditions.erase(std::remove_if(o.conditions.begin(), o.conditions.end(),
+                                    [](const ImageCondition& c) { return c.name != "noise-x3"; }),
+                     o.conditions.end());
+  ASSERT_EQ(o.conditions.size(), 1u);
+  const std::vector<ConditionResult> one = run_accuracy_experiment(o);
+  const config::Parsed<config::Case> board = config::parse_case_file(
+      std::filesystem::path(OSTD_SOURCE_DIR) / "config/cases/example/board.toml",
+      o.tracking.dictionary);
+  ASSERT_TRUE(board.value.has_value());
+  ASSERT_EQ(board.value->markers.size(), 4u);
+  o.layout = board.value->markers;
+  const std::vector<ConditionResult> four = run_accuracy_experiment(o);
+  ASSERT_EQ(one.size(), 1u);
+  ASSERT_EQ(four.size(), 1u);
+  EXPECT_EQ(four[0].detected, four[0].frames);
+  RecordProperty("rotation_p95_one", std::to_string(one[0].rotation_deg.p95));
+  RecordProperty("rotation_p95_board", std::to_string(four[0].rotation_deg.p95));
+  EXPECT_LT(four[0].rotation_deg.p95, 0.3);
+  EXPECT_LT(four[0].rotation_deg.p95, 0.5 * one[0].rotation_deg.p95);
+  EXPECT_LT(four[0].registration_mm.p95, one[0].registration_mm.p95);
+}
+
 // The "pick with data" evidence: on the clean condition the chosen refinement gives a
 // smaller depth error than ArUco's unrefined corners and than OpenCV's SUBPIX as
 // configured by default, because its corners are not pulled inwards.
