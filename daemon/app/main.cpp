@@ -15,7 +15,9 @@
 #define OSTD_VERSION "unknown"
 #endif
 
-int main(int argc, char** argv) {
+namespace {
+
+int ostd_main(int argc, char** argv) {
   using ostd::app::default_config_path;
   CLI::App app{"ostd — optical see-through overlay for dental implant training"};
   // CLI11 prints the version string as it is, so it carries its own newline.
@@ -92,4 +94,20 @@ int main(int argc, char** argv) {
   if (*cmd_track) return ostd::app::track_command(track);
   if (*cmd_render) return ostd::app::render_command(render);
   return 2;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // Each subcommand reports its own errors; this is the last resort for what escapes
+  // them (out of memory while setting up the command line, say), so that the journal
+  // still gets a line and systemd an exit status instead of an abort.
+  try {
+    return ostd_main(argc, argv);
+  } catch (const std::exception& e) {
+    std::cerr << "ostd: " << e.what() << std::endl;
+  } catch (...) {
+    std::cerr << "ostd: unknown error" << std::endl;
+  }
+  return 1;
 }

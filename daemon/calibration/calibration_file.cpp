@@ -446,7 +446,7 @@ std::string read_calibration_text(const fs::path& path) {
 
 std::string format_calibration_record(const std::string& where, const CalibrationRecord& record) {
   validate_record(where, record);
-  const std::string text = to_yaml(record);
+  std::string text = to_yaml(record);
   // Reading back what is about to be written proves the bytes are a file this code
   // accepts (a method string with odd characters, say, cannot produce an unreadable file).
   parse(where + " (as about to be written)", text);

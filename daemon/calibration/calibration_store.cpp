@@ -259,7 +259,7 @@ std::string CalibrationStore::add_to_history(const std::string& text, const std:
   // the stamp never goes back: it is just after the newest one if the clock is behind it.
   int64_t us = utc_now_us();
   if (!names.empty()) us = std::max(us, stamp_to_us(names.back()) + 1);
-  const std::string id = us_to_stamp(us) + "-" + name_part(method);
+  std::string id = us_to_stamp(us) + "-" + name_part(method);
   write_file_atomically(dir / (id + kSuffix), text);
   return id;
 }

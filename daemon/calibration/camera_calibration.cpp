@@ -206,7 +206,7 @@ cv::Mat_<double> read_matrix(const std::string& where, const cv::FileNode& root,
   }
   const int rows = static_cast<int>(r), cols = static_cast<int>(c);
   if (rows <= 0 || cols <= 0 || rows > 16 || cols > 16 ||
-      data.size() != static_cast<size_t>(rows * cols)) {
+      data.size() != static_cast<size_t>(rows) * static_cast<size_t>(cols)) {
     fail("rows × cols = " + std::to_string(rows) + " × " + std::to_string(cols) +
          " does not match the " + std::to_string(data.size()) + " data values");
   }
@@ -255,7 +255,7 @@ std::vector<cv::Point3f> BoardSpec::corner_positions() const {
 
 BoardSpec parse_board_spec(const std::string& text) {
   const std::vector<std::string> parts = split(text, ':');
-  const std::string kind = parts.front();
+  const std::string& kind = parts.front();
   const bool charuco = kind == "charuco";
   if (kind != "checkerboard" && !charuco) {
     throw Error("board \"" + text + "\": unknown board type \"" + kind + "\"; expected " +

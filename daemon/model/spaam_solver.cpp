@@ -219,7 +219,7 @@ SpaamResult solve_spaam(std::span<const SpaamCorrespondence> correspondences,
     A.block<1, 4>(row + 1, 8) = -x[i].y() * X[i].transpose();
   }
   const Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeFullV);
-  const Eigen::VectorXd sv = svd.singularValues();
+  const Eigen::VectorXd& sv = svd.singularValues();
   // A unique projection (up to scale) leaves one null direction: the second-smallest
   // singular value must be clearly above 0. In normalised coordinates A's entries are of
   // order 1, so 1e-6 of the largest is exact degeneracy, not noise.

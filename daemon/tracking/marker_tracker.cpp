@@ -316,8 +316,14 @@ bool MarkerTracker::refine_edge_lines(const cv::Mat& gray, std::vector<cv::Point
       const cv::Point2d d = ab * (1.0 / length);
       // ArUco's corners run clockwise in the image (y down), so this normal points out.
       const cv::Point2d n(d.y, -d.x);
+      // A slanted marker's cells are narrower across this edge than along it: the profile
+      // must stay within the border cell and the quiet zone as measured across, i.e. by
+      // the distance of the opposite corners from this edge's line.
       cell = length / marker_cells_;
-      const double h = std::max(2.0, 0.6 * cell);
+      const double across =
+          std::min(std::abs((c[(e + 2) % 4] - a).dot(n)), std::abs((c[(e + 3) % 4] - a).dot(n))) /
+          marker_cells_;
+      const double h = std::max(2.0, 0.6 * across);
       const double margin = std::max(cell, h);
       const double usable = length - 2 * margin;
       if (!(usable > 0)) return false;

@@ -69,9 +69,8 @@ class BoardRenderer {
     int first_label = 0;
   };
   std::vector<Marker> markers_;
-  std::vector<int> square_marker_;  // marker index per square, −1 for none
-  std::vector<float> value_;        // grey level per label
-  int32_t first_square_label_ = 0;
+  std::vector<int> square_marker_;            // marker index per square, −1 for none
+  std::vector<float> value_;                  // grey level per label
   std::vector<Eigen::Vector2d> corner_rays_;  // (w+1)×(h+1) undistorted rays of pixel corners
   std::vector<uint8_t> ray_ok_;
 };

@@ -53,6 +53,7 @@ CommandResult run(const std::vector<std::string>& args) {
   std::vector<std::string> storage = {"ostd"};
   storage.insert(storage.end(), args.begin(), args.end());
   std::vector<char*> argv;
+  argv.reserve(storage.size());
   for (std::string& s : storage) argv.push_back(s.data());
 
   std::ostringstream out, err;

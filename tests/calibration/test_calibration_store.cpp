@@ -54,6 +54,7 @@ std::vector<std::string> names_in(const fs::path& dir) {
 
 std::vector<std::string> ids(const std::vector<StoreEntry>& entries) {
   std::vector<std::string> out;
+  out.reserve(entries.size());
   for (const StoreEntry& e : entries) out.push_back(e.id);
   return out;
 }
@@ -229,6 +230,7 @@ TEST_F(Store, RollbackPreviousUndoesAndIsItselfRecorded) {
 TEST_F(Store, KeepsOnlyTheLastN) {
   CalibrationStore store(current, 3);
   std::vector<std::string> made;
+  made.reserve(7);
   for (int i = 0; i < 7; ++i) made.push_back(store.commit(record(i)).id);
   const StoreListing l = store.list();
   EXPECT_EQ(ids(l.history), (std::vector<std::string>{made[6], made[5], made[4]}));
@@ -372,6 +374,7 @@ TEST_F(Store, KillingTheWriterAtAnyPointNeverLeavesAnUnreadableCalibration) {
   constexpr int kCandidates = 8;
   constexpr std::size_t kKeep = 3;
   std::vector<CalibrationRecord> candidates;
+  candidates.reserve(kCandidates);
   for (int i = 0; i < kCandidates; ++i) candidates.push_back(record(i, "kill-test"));
   CalibrationStore store(current, kKeep);
   store.commit(candidates[0]);

@@ -343,5 +343,82 @@ TEST(MarkerTracker, ALayoutMarkerOutsideTheDictionaryIsRefused) {
   }
 }
 
+// A cube with a marker on three faces, drawn by warping each marker's image onto where
+// the face projects (independent of the simulator, which renders planar layouts only):
+// a non-planar layout is solved as one rigid body.
+TEST(MarkerTracker, ACubeOfMarkersIsSolvedAsOneBody) {
+  const auto face = [](int id, const std::array<double, 3>& position,
+                       const std::array<double, 3>& rotation) {
+    config::LayoutMarker m;
+    m.id = id;
+    m.size_mm = 40.0;
+    m.T_case_marker = config::marker_from_object(position, rotation);
+    return m;
+  };
+  // A 60 mm cube about the case origin: front (+z), right (+x) and top (+y) faces.
+  const std::vector<config::LayoutMarker> cube = {face(0, {0, 0, 30}, {0, 0, 0}),
+                                                  face(1, {30, 0, 0}, {0, 90, 0}),
+                                                  face(2, {0, 30, 0}, {-90, 0, 0})};
+  // The cube 400 mm away, turned so that all three faces look at the camera.
+  Eigen::Matrix4d truth = Eigen::Matrix4d::Identity();
+  const Eigen::Matrix3d turn = (Eigen::AngleAxisd(0.6, Eigen::Vector3d::UnitX()) *
+                                Eigen::AngleAxisd(-0.6, Eigen::Vector3d::UnitY()))
+                                   .toRotationMatrix();
+  truth.topLeftCorner<3, 3>() = Eigen::Vector3d(1, -1, -1).asDiagonal() * turn;
+  truth.topRightCorner<3, 1>() << 5.0, -10.0, 400.0;
+  const model::Intrinsics k = table1();
+
+  // Drawn at 4× the resolution and reduced by pixel-area averaging, as a sensor integrates
+  // light over its pixels; full-size pixel centre u is 4u + 1.5 there.
+  constexpr int kSuper = 4;
+  model::Intrinsics k_super = k;
+  k_super.fx *= kSuper;
+  k_super.fy *= kSuper;
+  k_super.skew *= kSuper;
+  k_super.cx = kSuper * k.cx + 0.5 * (kSuper - 1);
+  k_super.cy = kSuper * k.cy + 0.5 * (kSuper - 1);
+  cv::Mat super(480 * kSuper, 640 * kSuper, CV_8UC1, cv::Scalar(90));
+  const cv::Ptr<cv::aruco::Dictionary> dictionary =
+      cv::aruco::getPredefinedDictionary(cv::aruco::DICT_4X4_50);
+  int visible = 0;
+  for (const config::LayoutMarker& m : cube) {
+    Eigen::Matrix4d T_case_marker;
+    for (int i = 0; i < 16; ++i) T_case_marker(i / 4, i % 4) = m.T_case_marker[i];
+    const Eigen::Matrix4d T_cam_marker = truth * T_case_marker;
+    if (T_cam_marker(2, 2) >= 0) continue;  // the face looks away from the camera
+    ++visible;
+    // The marker (6 cells of 12 px) inside a white quiet zone of one cell, on the face:
+    // about the size it is drawn at, so that the warp's sampling does not alias.
+    const int cell = 12, cells = 6, side = (cells + 2) * cell;
+    cv::Mat marker, face_image(side, side, CV_8UC1, cv::Scalar(235));
+    cv::aruco::drawMarker(dictionary, m.id, cells * cell, marker, 1);
+    marker.copyTo(face_image(cv::Rect(cell, cell, cells * cell, cells * cell)));
+    const double h = m.size_mm / 2 * (cells + 2) / cells;  // half-side of the white square
+    std::vector<cv::Point2f> from, to;
+    for (const auto& [x, y] : {std::pair{-h, h}, {h, h}, {h, -h}, {-h, -h}}) {
+      const Eigen::Vector2d uv = model::project(k_super, T_cam_marker, Eigen::Vector3d(x, y, 0));
+      to.emplace_back(static_cast<float>(uv.x()), static_cast<float>(uv.y()));
+    }
+    // Pixel centres are integers, so the image's outer corners are at −0.5 and side − 0.5.
+    const float lo = -0.5f, hi = static_cast<float>(side) - 0.5f;
+    from = {{lo, lo}, {hi, lo}, {hi, hi}, {lo, hi}};
+    cv::warpPerspective(face_image, super, cv::getPerspectiveTransform(from, to), super.size(),
+                        cv::INTER_LINEAR, cv::BORDER_TRANSPARENT);
+  }
+  cv::Mat image;
+  cv::resize(super, image, cv::Size(640, 480), 0, 0, cv::INTER_AREA);
+  ASSERT_EQ(visible, 3) << "the view must show all three faces";
+
+  MarkerTracker tracker(config::TrackingConfig{}, k, model::Distortion{}, TrackerOptions{}, cube);
+  const TrackResult r = tracker.track(image);
+  ASSERT_TRUE(r.detected);
+  EXPECT_EQ(r.markers_used, 3);
+  EXPECT_FALSE(r.ambiguous);
+  const Eigen::Vector3d d = r.T_cam_marker.topRightCorner<3, 1>() - truth.topRightCorner<3, 1>();
+  EXPECT_LT(d.norm(), 1.0);
+  EXPECT_LT(rotation_error_deg(r.T_cam_marker, truth), 0.3);
+  EXPECT_LT(r.reprojection_error_px, 0.3);
+}
+
 }  // namespace
 }  // namespace ostd::tracking
