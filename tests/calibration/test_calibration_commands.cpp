@@ -15,6 +15,7 @@
 
 #include "daemon/app/calibration_commands.hpp"
 #include "daemon/calibration/calibration_store.hpp"
+#include "tests/calibration/file_helpers.hpp"
 
 namespace ostd::app {
 namespace {
@@ -26,17 +27,8 @@ using ::testing::MatchesRegex;
 using ::testing::Not;
 using ::testing::StartsWith;
 
-std::string read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-void write(const fs::path& p, const std::string& text) {
-  std::ofstream out(p, std::ios::binary | std::ios::trunc);
-  out << text;
-}
+using calibration::test::read;
+using calibration::test::write;
 
 struct CommandResult {
   int status = -1;

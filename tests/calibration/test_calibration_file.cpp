@@ -15,6 +15,7 @@
 #include "daemon/calibration/calibration_file.hpp"
 #include "daemon/common/error.hpp"
 #include "daemon/model/transform.hpp"
+#include "tests/calibration/file_helpers.hpp"
 
 namespace ostd::calibration {
 namespace {
@@ -23,19 +24,10 @@ namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 using ::testing::StartsWith;
 
-const fs::path kPaperDevice = fs::path(OSTD_SOURCE_DIR) / "config/calibration/paper-device.yaml";
+using test::kPaperDevice;
 
-std::string read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-void write(const fs::path& p, const std::string& text) {
-  std::ofstream out(p, std::ios::binary | std::ios::trunc);
-  out << text;
-}
+using test::read;
+using test::write;
 
 // Replaces the first occurrence of `from` in `text`; fails the test if it is absent, so a
 // change to the shipped file cannot silently turn a bad-file test into a good-file one.

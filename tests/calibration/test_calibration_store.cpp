@@ -21,6 +21,7 @@
 
 #include "daemon/calibration/calibration_store.hpp"
 #include "daemon/common/error.hpp"
+#include "tests/calibration/file_helpers.hpp"
 
 namespace ostd::calibration {
 namespace {
@@ -31,19 +32,10 @@ using ::testing::MatchesRegex;
 using ::testing::Not;
 using ::testing::StartsWith;
 
-const fs::path kPaperDevice = fs::path(OSTD_SOURCE_DIR) / "config/calibration/paper-device.yaml";
+using test::kPaperDevice;
 
-std::string read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-void write(const fs::path& p, const std::string& text) {
-  std::ofstream out(p, std::ios::binary | std::ios::trunc);
-  out << text;
-}
+using test::read;
+using test::write;
 
 std::vector<std::string> names_in(const fs::path& dir) {
   std::vector<std::string> names;

@@ -40,6 +40,7 @@
 #include "daemon/common/aruco_dictionary.hpp"
 #include "daemon/common/error.hpp"
 #include "tests/calibration/board_views.hpp"
+#include "tests/calibration/file_helpers.hpp"
 
 namespace ostd::calibration {
 namespace {
@@ -50,7 +51,7 @@ using testing::BoardRenderer;
 using ::testing::HasSubstr;
 using testing::TruthCamera;
 
-const fs::path kPaperDevice = fs::path(OSTD_SOURCE_DIR) / "config/calibration/paper-device.yaml";
+using test::kPaperDevice;
 
 // Stated once, used by both board kinds and by the command-line test.
 constexpr double kFocalTolerance = 0.005;      // relative, fx and fy
