@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <utility>
 #include <vector>
 
@@ -189,8 +190,10 @@ TEST(MarkerTracker, TemporalConsistencyKeepsThePlanarAmbiguityFromFlipping) {
   const double flip_deg = 7.5;  // the mirror pose is ~11° away; noise gives 1–3°
   const FlipCount raw = count_flips(sim, false, flip_deg);
   const FlipCount kept = count_flips(sim, true, flip_deg);
-  RecordProperty("flips_without", raw.flips);
-  RecordProperty("flips_with", kept.flips);
+  std::printf(
+      "planar ambiguity: %d of %d frames flipped without temporal consistency, %d of %d "
+      "with it (%d reported ambiguous)\n",
+      raw.flips, raw.frames, kept.flips, kept.frames, kept.ambiguous);
   ASSERT_GE(raw.frames, 35);
   ASSERT_GE(kept.frames, 35);
   // The case the feature is for must occur here, or this test proves nothing.
@@ -415,6 +418,8 @@ TEST(MarkerTracker, ACubeOfMarkersIsSolvedAsOneBody) {
   EXPECT_EQ(r.markers_used, 3);
   EXPECT_FALSE(r.ambiguous);
   const Eigen::Vector3d d = r.T_cam_marker.topRightCorner<3, 1>() - truth.topRightCorner<3, 1>();
+  std::printf("cube of 3 markers: %.3f mm, %.3f deg from the truth, %.3f px RMS\n", d.norm(),
+              rotation_error_deg(r.T_cam_marker, truth), r.reprojection_error_px);
   EXPECT_LT(d.norm(), 1.0);
   EXPECT_LT(rotation_error_deg(r.T_cam_marker, truth), 0.3);
   EXPECT_LT(r.reprojection_error_px, 0.3);
