@@ -348,15 +348,6 @@ std::string read_file(const fs::path& path) {
   return text.str();
 }
 
-std::string utc_now() {
-  const std::time_t now = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&now, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
-
 // Writes a matrix row by row, as !!opencv-matrix lays out its data.
 template <int Rows, int Cols>
 cv::Mat to_mat(const Eigen::Matrix<double, Rows, Cols>& m) {
@@ -376,7 +367,7 @@ std::string to_yaml(const CalibrationRecord& record) {
       "coordinates into eye coordinates; millimetres, radians, pixels.");
   out << "schema_version" << kSchemaVersion;
   out << "method" << record.method;
-  out << "date" << (record.date.empty() ? utc_now() : record.date);
+  out << "date" << (record.date.empty() ? utc_now_iso() : record.date);
   out << "camera_id" << record.camera_id;
   out << "display_id" << record.display_id;
   if (record.rms_px)
@@ -507,6 +498,15 @@ void write_file_atomically(const fs::path& path, const std::string& text) {
   }
   // The rename is durable only once the folder's entry is on disk.
   fsync_directory(dir, where);
+}
+
+std::string utc_now_iso() {
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&now, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
 }
 
 }  // namespace ostd::calibration

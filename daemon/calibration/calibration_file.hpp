@@ -71,4 +71,7 @@ std::string read_calibration_text(const std::filesystem::path& path);
 // calibration, and the store removes it on its next write.
 void write_file_atomically(const std::filesystem::path& path, const std::string& bytes);
 
+// Now in UTC as ISO 8601 ("2026-12-14T06:58:00Z"), the form of CalibrationRecord::date.
+std::string utc_now_iso();
+
 }  // namespace ostd::calibration

@@ -79,15 +79,6 @@ int64_t utc_now_us() {
       .count();
 }
 
-std::string utc_now_iso() {
-  const std::time_t now = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&now, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
-
 // The method as it can appear in a file name.
 std::string name_part(const std::string& method) {
   std::string out = method.substr(0, kMaxMethodInName);

@@ -10,6 +10,7 @@
 
 #include "daemon/common/error.hpp"
 #include "daemon/model/eye_calibration.hpp"
+#include "daemon/model/median.hpp"
 #include "daemon/model/transform.hpp"
 
 namespace ostd::model {
@@ -17,15 +18,6 @@ namespace {
 
 // 1.4826 × MAD estimates the standard deviation of Gaussian samples.
 constexpr double kMadToSigma = 1.4826;
-
-double median(std::vector<double> v) {
-  const std::size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(mid), v.end());
-  const double upper = v[mid];
-  if (v.size() % 2 == 1) return upper;
-  const double lower = *std::max_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(mid));
-  return 0.5 * (lower + upper);
-}
 
 double rotation_angle_deg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
   // The angle of a bᵀ from its quaternion is accurate near 0, where acos of the trace

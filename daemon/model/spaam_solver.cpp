@@ -11,6 +11,7 @@
 #include <Eigen/SVD>
 
 #include "daemon/common/error.hpp"
+#include "daemon/model/median.hpp"
 #include "daemon/model/transform.hpp"
 
 namespace ostd::model {
@@ -23,15 +24,6 @@ std::string fixed(double v, int decimals) {
   char buf[64];
   std::snprintf(buf, sizeof buf, "%.*f", decimals, v);
   return buf;
-}
-
-double median(std::vector<double> v) {
-  const std::size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(mid), v.end());
-  const double upper = v[mid];
-  if (v.size() % 2 == 1) return upper;
-  const double lower = *std::max_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(mid));
-  return 0.5 * (lower + upper);
 }
 
 // Hartley's normalisation: a similarity that moves the points' centroid to the origin
