@@ -49,9 +49,6 @@ class LatencyHistogram {
   uint64_t count_ = 0;
 };
 
-// A pose fitted worse than this is drawn as unsure: sub-pixel corners of a marker that
-// is really there fit within a few tenths of a pixel.
-constexpr double kLowConfidencePx = 0.5;
 // Weight of a new frame in the running latency estimate used for prediction: about the
 // last ten frames, so a change of load is followed within a third of a second.
 constexpr double kLatencyWeight = 0.1;
@@ -64,6 +61,7 @@ struct IntervalCounts {
   uint64_t frames = 0;
   uint64_t tracked = 0;
   uint64_t low_confidence = 0;
+  uint64_t rejected = 0;
 };
 
 void print_status(std::ostream& out, double interval_s, const IntervalCounts& n, uint64_t dropped,
@@ -73,19 +71,29 @@ void print_status(std::ostream& out, double interval_s, const IntervalCounts& n,
   char line[512];
   std::snprintf(
       line, sizeof line,
-      "ostd: %.1f fps | %s %llu/%llu (low confidence %llu) | latency p50 %.1f ms p99 "
+      "ostd: %.1f fps | %s %llu/%llu (low confidence %llu, rejected %llu) | latency p50 %.1f ms "
+      "p99 "
       "%.1f ms | detect %.2f pose %.2f filter %.2f render %.2f present %.2f ms | "
       "dropped %llu",
       static_cast<double>(n.frames) / interval_s, state, static_cast<unsigned long long>(n.tracked),
       static_cast<unsigned long long>(n.frames), static_cast<unsigned long long>(n.low_confidence),
-      ms(stages.latency.percentile(0.5)), ms(stages.latency.percentile(0.99)),
-      ms(stages.detect.percentile(0.5)), ms(stages.pose.percentile(0.5)),
-      ms(stages.filter.percentile(0.5)), ms(stages.render.percentile(0.5)),
-      ms(stages.present.percentile(0.5)), static_cast<unsigned long long>(dropped));
+      static_cast<unsigned long long>(n.rejected), ms(stages.latency.percentile(0.5)),
+      ms(stages.latency.percentile(0.99)), ms(stages.detect.percentile(0.5)),
+      ms(stages.pose.percentile(0.5)), ms(stages.filter.percentile(0.5)),
+      ms(stages.render.percentile(0.5)), ms(stages.present.percentile(0.5)),
+      static_cast<unsigned long long>(dropped));
   out << line << std::endl;
 }
 
 }  // namespace
+
+std::string frame_size_problem(const cv::Mat& frame, const model::Calibration& calibration,
+                               const std::string& source) {
+  if (frame.cols == calibration.image_width && frame.rows == calibration.image_height) return {};
+  return source + " delivered a " + std::to_string(frame.cols) + "x" + std::to_string(frame.rows) +
+         " frame, but the calibration is for " + std::to_string(calibration.image_width) + "x" +
+         std::to_string(calibration.image_height) + ": not tracked";
+}
 
 void write_png_atomically(const std::filesystem::path& file, const cv::Mat& rgba) {
   cv::Mat bgra;
@@ -128,6 +136,8 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
   tracking::PoseFilter filter(tracking::filter_options(options.filter));
   double latency_estimate_us = 0;  // running capture → presented latency, for prediction
 
+  const std::string source_name = source.describe();
+  cv::Size refused_size;  // the size of the last frame refused for its size, to log once
   display.make_current();
   while (!stop.load(std::memory_order_relaxed)) {
     if (options.frames > 0 && summary.frames >= static_cast<uint64_t>(options.frames)) break;
@@ -161,9 +171,24 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     if (!frame) break;  // a finite source is done
     stages.wait.add(monotonic_us() - t_wait);
 
-    const tracking::TrackResult tracked = tracker->track(frame->gray);
-    stages.detect.add(tracked.detect_us);
-    stages.pose.add(tracked.pose_us);
+    // A frame of another size than the calibration's is never tracked; the journal hears
+    // of it when the size changes, not every frame.
+    tracking::TrackResult tracked;
+    bool rejected = false;
+    if (const std::string problem = frame_size_problem(frame->gray, calibration, source_name);
+        !problem.empty()) {
+      rejected = true;
+      if (frame->gray.size() != refused_size && options.status != nullptr) {
+        *options.status << "ostd: " << problem << std::endl;
+      }
+      refused_size = frame->gray.size();
+    } else {
+      refused_size = cv::Size();
+      tracked = tracker->track(frame->gray, frame->t_capture_us);
+      stages.detect.add(tracked.detect_us);
+      stages.pose.add(tracked.pose_us);
+      rejected = tracked.detected && !tracked.verified;
+    }
 
     // The filtered pose, predicted to when this frame will be on the display: an optical
     // see-through display shows the real jaw without delay, so the overlay must be drawn
@@ -171,13 +196,15 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     const int64_t t_filter = monotonic_us();
     overlay::DrawParams params;
     params.brightness = options.brightness;
-    if (tracked.detected) {
+    const bool drawn = tracked.detected && tracked.verified;
+    if (drawn) {
+      // After a jump the previous poses are another pose's: nothing to smooth with.
+      if (!tracked.continued) filter.reset();
       filter.update(tracked.T_cam_marker, frame->t_capture_us);
       const auto shown_at = frame->t_capture_us + static_cast<int64_t>(latency_estimate_us);
       const Eigen::Matrix4d T_cam_marker = filter.predict(shown_at);
-      const bool unsure = tracked.ambiguous || tracked.reprojection_error_px > kLowConfidencePx;
-      params.state =
-          unsure ? overlay::TrackingState::kLowConfidence : overlay::TrackingState::kTracking;
+      params.state = tracked.ambiguous ? overlay::TrackingState::kLowConfidence
+                                       : overlay::TrackingState::kTracking;
       params.P_display_marker = model::display_projection(calibration, T_cam_marker);
     }
     const int64_t t_render = monotonic_us();
@@ -198,7 +225,9 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
 
     ++summary.frames;
     ++interval.frames;
-    if (tracked.detected) {
+    summary.rejected += rejected;
+    interval.rejected += rejected;
+    if (drawn) {
       ++summary.tracked;
       ++interval.tracked;
       if (params.state == overlay::TrackingState::kLowConfidence) {

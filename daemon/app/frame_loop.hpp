@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <functional>
 #include <ostream>
+#include <string>
 
 #include "daemon/capture/frame_source.hpp"
 #include "daemon/config/config.hpp"
@@ -44,7 +45,10 @@ struct LoopSummary {
   uint64_t frames = 0;
   uint64_t tracked = 0;         // frames with a pose drawn (low_confidence included)
   uint64_t low_confidence = 0;  // of them, drawn as unsure (see overlay::TrackingState)
-  uint64_t dropped = 0;         // frames the source skipped to stay on the newest one
+  // Frames with a pose that did not explain the frame (tracking::TrackResult::verified),
+  // or whose size is not the calibration's: not drawn, shown as lost.
+  uint64_t rejected = 0;
+  uint64_t dropped = 0;  // frames the source skipped to stay on the newest one
   int64_t latency_p50_us = 0;
   int64_t latency_p99_us = 0;
   double seconds = 0.0;
@@ -56,6 +60,13 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
                            const model::Calibration& calibration, overlay::Display& display,
                            overlay::Renderer& renderer, const LoopOptions& options,
                            const std::atomic<bool>& stop);
+
+// Why a frame cannot be tracked with this calibration, or an empty string: a frame of
+// another size than the calibration's (a driver that substituted a size, a folder of other
+// photographs) would give a confident pose at the wrong distance. The message names the
+// source, the size delivered and the size calibrated.
+std::string frame_size_problem(const cv::Mat& frame, const model::Calibration& calibration,
+                               const std::string& source);
 
 // Writes an RGBA picture (top row first) as PNG through a temporary file and a rename,
 // so a viewer or a copy never sees half a picture. Throws ostd::Error naming the file.

@@ -58,7 +58,8 @@ int run_command(const RunArgs& args) {
         s.frames > 0 ? 100.0 * static_cast<double>(s.tracked) / static_cast<double>(s.frames) : 0.0;
     std::cerr << "ostd: stopped after " << s.frames << " frames in " << s.seconds << " s | tracked "
               << s.tracked << " (" << tracked_pct << " %, low confidence " << s.low_confidence
-              << ") | latency p50 " << static_cast<double>(s.latency_p50_us) / 1000.0 << " ms p99 "
+              << ", rejected " << s.rejected << ") | latency p50 "
+              << static_cast<double>(s.latency_p50_us) / 1000.0 << " ms p99 "
               << static_cast<double>(s.latency_p99_us) / 1000.0 << " ms | dropped " << s.dropped;
     // The journal keeps the daemon's peak memory of every run: the first place to look
     // when a box starts to swap.

@@ -4,6 +4,7 @@
 #include <opencv2/core.hpp>
 
 #include "daemon/app/commands.hpp"
+#include "daemon/app/frame_loop.hpp"
 #include "daemon/app/output_devices.hpp"
 #include "daemon/app/pose_json.hpp"
 #include "daemon/app/session.hpp"
@@ -24,10 +25,25 @@ int track_command(const TrackArgs& args) {
     tracking::MarkerTracker tracker(cfg.tracking, calibration.camera, calibration.distortion,
                                     tracking::tracker_options(cfg.tracking), case_file.markers);
 
+    const std::string source_name = source->describe();
     for (int n = 0; args.frames == 0 || n < args.frames; ++n) {
       std::optional<capture::Frame> frame = source->next();
       if (!frame) break;
-      const tracking::TrackResult r = tracker.track(frame->gray);
+      if (const std::string problem = frame_size_problem(frame->gray, calibration, source_name);
+          !problem.empty()) {
+        if (args.json) {
+          std::cout << nlohmann::json({{"frame", frame->sequence},
+                                       {"t_capture_us", frame->t_capture_us},
+                                       {"detected", false},
+                                       {"refused", problem}})
+                           .dump()
+                    << '\n';
+        } else {
+          std::cout << "frame " << frame->sequence << ": refused: " << problem << '\n';
+        }
+        continue;
+      }
+      const tracking::TrackResult r = tracker.track(frame->gray, frame->t_capture_us);
       if (args.json) {
         nlohmann::json line = {
             {"frame", frame->sequence},
@@ -41,6 +57,11 @@ int track_command(const TrackArgs& args) {
           line["markers_used"] = r.markers_used;
           line["reprojection_error_px"] = r.reprojection_error_px;
           line["ambiguous"] = r.ambiguous;
+          line["verified"] = r.verified;
+          line["fit_chi2"] = r.fit.chi2;
+          line["fit_threshold"] = r.fit.threshold;
+          line["other_chi2"] = r.other_chi2 >= 0 ? nlohmann::json(r.other_chi2) : nlohmann::json();
+          line["continued"] = r.continued;
         }
         if (frame->T_cam_marker_truth) {
           line["T_cam_marker_truth"] = pose_to_json(*frame->T_cam_marker_truth);
@@ -50,7 +71,9 @@ int track_command(const TrackArgs& args) {
         std::cout << "frame " << frame->sequence << ": marker " << r.marker_id << " (of "
                   << r.markers_used << " used) at (" << r.T_cam_marker(0, 3) << ", "
                   << r.T_cam_marker(1, 3) << ", " << r.T_cam_marker(2, 3) << ") mm, reprojection "
-                  << r.reprojection_error_px << " px" << (r.ambiguous ? ", ambiguous" : "") << '\n';
+                  << r.reprojection_error_px << " px" << (r.ambiguous ? ", ambiguous" : "")
+                  << (r.verified ? "" : ", unverified: the pose does not explain the frame")
+                  << '\n';
       } else {
         std::cout << "frame " << frame->sequence << ": no marker of the case\n";
       }

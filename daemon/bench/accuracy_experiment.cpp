@@ -94,12 +94,15 @@ ConditionResult run_condition(const ExperimentOptions& o, const CameraSetup& cam
   double bias_sum = 0;
   cv::Mat gray;
   uint64_t seed = seed_base;
+  // The frames' capture times at the camera's rate, for the tracker's motion model.
+  const auto frame_us = static_cast<int64_t>(1e6 / o.fps);
+  int64_t t_us = 0;
   for (int step : sweep) {
     const Eigen::Matrix4d truth = sim.pose(step);
     for (int f = 0; f < o.frames_per_step; ++f) {
       sim.frame(step, condition, seed++, gray);
       ++r.frames;
-      const tracking::TrackResult t = tracker.track(gray);
+      const tracking::TrackResult t = tracker.track(gray, t_us += frame_us);
       if (!t.detected) continue;
       ++r.detected;
       const Eigen::Vector3d dt =
@@ -161,11 +164,10 @@ ConditionResult run_condition(const ExperimentOptions& o, const CameraSetup& cam
   // the frames, at most one second).
   tracking::PoseFilter filter(o.filter);
   const int settle = std::min(o.jitter_frames / 3, static_cast<int>(o.fps));
-  const auto frame_us = static_cast<int64_t>(1e6 / o.fps);
   Spread raw, filtered;
   for (int f = 0; f < o.jitter_frames; ++f) {
     sim.frame(0, condition, seed++, gray);
-    const tracking::TrackResult t = tracker.track(gray);
+    const tracking::TrackResult t = tracker.track(gray, t_us += frame_us);
     if (!t.detected) continue;
     raw.add(t.T_cam_marker.topRightCorner<3, 1>());
     const Eigen::Matrix4d smooth = filter.update(t.T_cam_marker, f * frame_us);

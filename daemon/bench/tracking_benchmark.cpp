@@ -258,7 +258,7 @@ std::vector<PipelineResult> run_tracking_benchmark(const TrackingBenchmarkOption
         return [&t, &f, &t_frame_us, &o](const cv::Mat& gray) {
           Sample s;
           const auto t0 = Clock::now();
-          const tracking::TrackResult r = t.track(gray);
+          const tracking::TrackResult r = t.track(gray, t_frame_us);
           const double total = us_since(t0);
           // The daemon's next stage: the pose filter and its prediction to display time.
           const auto t_filter = Clock::now();

@@ -29,22 +29,16 @@ std::vector<cv::Point3d> square_corners(double side_mm) {
 // than this means the solver, not the corners, went wrong.
 constexpr double kMaxReprojectionPx = 1.0;
 
-// The planar ambiguity (see solve()). It matters only when the two poses' rotations are
-// more than kAmbiguityAngleDeg apart (square-on they are mirror tilts of a few tenths of
-// a degree). The pose is still ambiguous while the losing branch's summed squared
-// residuals are under kAmbiguityRatio times the winner's plus kAlikeScore px²; without
-// temporal disambiguation, while the second pose's RMS is within kAmbiguityRatio of the
-// best or under kAlikePx, the level of corner noise. Each frame's evidence fades by
-// kBranchMemory per frame: about ten frames, a third of a second.
-constexpr double kAmbiguityAngleDeg = 3.0;
-constexpr double kAmbiguityRatio = 2.0;
-constexpr double kAlikePx = 0.5;
-constexpr double kAlikeScore = 0.05;
+// The planar ambiguity (see choose_branch()). It matters only when the two poses'
+// rotations are more than kAmbiguityAngleDeg apart: closer, either is right to that.
+constexpr double kAmbiguityAngleDeg = 2.0;
+// Chi-square is −2 log-likelihood, so a difference of kDecisiveChi2 between the two
+// branches is odds of e^(kDecisiveChi2 / 2) to one (150:1): the pose is settled. The same
+// threshold, on the evidence summed over frames, moves the drawn branch to the other one.
+constexpr double kDecisiveChi2 = 10.0;
+// Each frame's evidence fades by kBranchMemory per frame: about ten frames, a third of a
+// second.
 constexpr double kBranchMemory = 0.9;
-// Two sums of ~10 frames' squared residuals of the same noise differ by more than 3×
-// in well under 1 % of cases (an F(20, 20) ratio), a wrong branch at a real tilt by far
-// more.
-constexpr double kSwitchRatio = 3.0;
 // Weight of a frame's pose in its branch's smoothed rotation.
 constexpr double kBranchFollow = 0.3;
 // Frames between whole-frame searches while a rigid layout has markers out of sight.
@@ -65,48 +59,6 @@ Eigen::Matrix4d to_transform(const cv::Mat& rvec, const cv::Mat& tvec) {
     T(r, 3) = tvec.at<double>(r);
   }
   return T;
-}
-
-// Edge profiles for kEdgeLines: samples every kProfileStepPx across the edge, at most
-// kMaxProfiles per edge, and a profile whose two sides differ by less than
-// kMinContrast grey levels is not an edge of the marker.
-constexpr double kProfileStepPx = 0.5;
-constexpr int kMaxProfiles = 64;
-constexpr double kMinContrast = 12.0;
-// Two passes: the first centres the profiles on the coarse corners' lines (up to a few
-// pixels off after reduced-image detection), the second on the refined ones.
-constexpr int kEdgePasses = 2;
-
-// Bilinear grey level at (x, y); the caller keeps (x, y) at least one pixel inside.
-float bilinear(const cv::Mat& gray, double x, double y) {
-  const int x0 = static_cast<int>(std::floor(x));
-  const int y0 = static_cast<int>(std::floor(y));
-  const float fx = static_cast<float>(x - x0);
-  const float fy = static_cast<float>(y - y0);
-  const uint8_t* r0 = gray.ptr<uint8_t>(y0) + x0;
-  const uint8_t* r1 = gray.ptr<uint8_t>(y0 + 1) + x0;
-  return (1 - fy) * ((1 - fx) * r0[0] + fx * r0[1]) + fy * ((1 - fx) * r1[0] + fx * r1[1]);
-}
-
-bool inside(const cv::Mat& gray, const cv::Point2d& p) {
-  return p.x >= 0 && p.y >= 0 && p.x < gray.cols - 1 && p.y < gray.rows - 1;
-}
-
-// Total-least-squares line n·p = c (|n| = 1) through the points.
-cv::Vec3d fit_line(const std::vector<cv::Point2d>& points) {
-  cv::Point2d mean(0, 0);
-  for (const cv::Point2d& p : points) mean += p;
-  mean *= 1.0 / static_cast<double>(points.size());
-  double sxx = 0, sxy = 0, syy = 0;
-  for (const cv::Point2d& p : points) {
-    const cv::Point2d q = p - mean;
-    sxx += q.x * q.x;
-    sxy += q.x * q.y;
-    syy += q.y * q.y;
-  }
-  const double angle = 0.5 * std::atan2(2 * sxy, sxx - syy);  // direction of most spread
-  const double nx = -std::sin(angle), ny = std::cos(angle);
-  return {nx, ny, nx * mean.x + ny * mean.y};
 }
 
 cv::aruco::CornerRefineMethod opencv_method(CornerRefinement refinement) {
@@ -180,7 +132,13 @@ MarkerTracker::MarkerTracker(const config::TrackingConfig& tracking,
       distortion_(distortion.k1, distortion.k2, distortion.p1, distortion.p2, distortion.k3),
       layout_(layout),
       rigid_(!layout.empty()),
-      marker_cells_(dictionary_->markerSize + 2) {
+      marker_cells_(dictionary_->markerSize + 2),
+      // Corners found on an image reduced by s are good to about 1/s − 1 pixels more than
+      // at full size.
+      edge_refiner_(PixelLens(intrinsics, distortion), marker_cells_,
+                    options.detect_scale > 0 ? 1.5 * (1.0 / options.detect_scale - 1.0) : 0.0),
+      checker_(intrinsics, options.check, rigid_ ? layout.size() : 1),
+      motion_(options.motion, 0.5 * (intrinsics.fx + intrinsics.fy)) {
   // Without sub-pixel corners the pose inherits whole-pixel corner error, which at
   // 400 mm is about 0.8 mm per pixel; see TrackerOptions for the methods.
   parameters_->cornerRefinementMethod = opencv_method(options_.refinement);
@@ -230,11 +188,13 @@ MarkerTracker::MarkerTracker(const config::TrackingConfig& tracking,
   normalized_.reserve(4 * layout_.size());
   joint_object_.reserve(4 * layout_.size());
   last_corners_.reserve(4 * layout_.size());
+  edges_.resize(layout_.size());
 }
 
 void MarkerTracker::reset() {
   branches_valid_ = false;
   last_corners_.clear();
+  motion_.reset();
 }
 
 void MarkerTracker::detect(const cv::Mat& gray, const cv::Rect& roi, double s) {
@@ -270,120 +230,13 @@ bool MarkerTracker::find_case_markers() {
   return !seen_.empty();
 }
 
-cv::Point2d MarkerTracker::undistort_pixel(const cv::Point2d& p) const {
-  const double yd = (p.y - intrinsics_.cy) / intrinsics_.fy;
-  const double xd = (p.x - intrinsics_.cx - intrinsics_.skew * yd) / intrinsics_.fx;
-  // Fixed-point inversion of the distortion (as cv::undistortPoints does): converges in
-  // a few steps for the mild lenses of webcams, without allocating per point.
-  Eigen::Vector2d x(xd, yd);
-  for (int i = 0; i < 10; ++i) x -= distortion_model_.distort(x) - Eigen::Vector2d(xd, yd);
-  return {intrinsics_.fx * x.x() + intrinsics_.skew * x.y() + intrinsics_.cx,
-          intrinsics_.fy * x.y() + intrinsics_.cy};
-}
-
-cv::Point2d MarkerTracker::distort_pixel(const cv::Point2d& p) const {
-  const double y = (p.y - intrinsics_.cy) / intrinsics_.fy;
-  const double x = (p.x - intrinsics_.cx - intrinsics_.skew * y) / intrinsics_.fx;
-  const Eigen::Vector2d d = distortion_model_.distort(Eigen::Vector2d(x, y));
-  return {intrinsics_.fx * d.x() + intrinsics_.skew * d.y() + intrinsics_.cx,
-          intrinsics_.fy * d.y() + intrinsics_.cy};
-}
-
-// The marker's outline is four straight black-to-white steps (black border inside, the
-// white quiet zone outside), each tens of pixels long: a far better-posed measurement
-// than the grey-level saddle cv::cornerSubPix looks for at a corner, which on an
-// L-shaped corner of a blurred square is pulled inwards. Each edge is sampled by
-// profiles across it; the edge's position on a profile is found from the area under the
-// profile's normalised light fraction, which a blur of any shape preserves, so it is
-// unbiased for a symmetric or asymmetric point spread. A line is fitted to those
-// positions and adjacent lines are intersected. Profiles stay a cell away from the
-// corners (where the neighbouring edge bleeds in) and within 0.6 cell of the edge (so
-// they do not reach the marker's inner bits). With a distorting lens the points are
-// moved to ideal pixels first, where the edges are straight.
-bool MarkerTracker::refine_edge_lines(const cv::Mat& gray, std::vector<cv::Point2f>& corners) {
-  std::array<cv::Point2d, 4> c;
-  for (std::size_t i = 0; i < 4; ++i) c[i] = corners[i];
-  const std::array<cv::Point2d, 4> start = c;
-  const bool distorted = !distortion_model_.is_zero();
-  double cell = 0;
-  for (int pass = 0; pass < kEdgePasses; ++pass) {
-    std::array<cv::Vec3d, 4> lines;
-    for (std::size_t e = 0; e < 4; ++e) {
-      const cv::Point2d a = c[e];
-      const cv::Point2d ab = c[(e + 1) % 4] - a;
-      const double length = std::hypot(ab.x, ab.y);
-      if (!(length > 8.0)) return false;
-      const cv::Point2d d = ab * (1.0 / length);
-      // ArUco's corners run clockwise in the image (y down), so this normal points out.
-      const cv::Point2d n(d.y, -d.x);
-      // A slanted marker's cells are narrower across this edge than along it: the profile
-      // must stay within the border cell and the quiet zone as measured across, i.e. by
-      // the distance of the opposite corners from this edge's line.
-      cell = length / marker_cells_;
-      const double across =
-          std::min(std::abs((c[(e + 2) % 4] - a).dot(n)), std::abs((c[(e + 3) % 4] - a).dot(n))) /
-          marker_cells_;
-      const double h = std::max(2.0, 0.6 * across);
-      const double margin = std::max(cell, h);
-      const double usable = length - 2 * margin;
-      if (!(usable > 0)) return false;
-      const int profiles = std::clamp(static_cast<int>(usable), 4, kMaxProfiles);
-      const int samples = 2 * static_cast<int>(std::ceil(h / kProfileStepPx)) + 1;
-      const double ds = 2 * h / (samples - 1);
-      const int quarter = std::max(2, samples / 4);
-      profile_.resize(static_cast<std::size_t>(samples));
-      edge_points_.clear();
-      for (int k = 0; k < profiles; ++k) {
-        const cv::Point2d p = a + d * (margin + usable * (k + 0.5) / profiles);
-        if (!inside(gray, p - n * h) || !inside(gray, p + n * h)) continue;
-        for (int j = 0; j < samples; ++j) {
-          const double s = -h + j * ds;
-          profile_[static_cast<std::size_t>(j)] = bilinear(gray, p.x + n.x * s, p.y + n.y * s);
-        }
-        double dark = 0, light = 0;
-        for (int j = 0; j < quarter; ++j) {
-          dark += profile_[static_cast<std::size_t>(j)];
-          light += profile_[static_cast<std::size_t>(samples - 1 - j)];
-        }
-        dark /= quarter;
-        light /= quarter;
-        if (light - dark < kMinContrast) continue;
-        // Trapezoid rule: ∫ light fraction over [−h, h] = h − (edge position).
-        double area = 0;
-        for (int j = 0; j < samples; ++j) {
-          const double w = (j == 0 || j == samples - 1) ? 0.5 : 1.0;
-          area += w * (profile_[static_cast<std::size_t>(j)] - dark);
-        }
-        const double s_edge = h - area * ds / (light - dark);
-        if (std::abs(s_edge) > 0.75 * h) continue;  // not this edge: a blob or a gap
-        const cv::Point2d q = p + n * s_edge;
-        edge_points_.push_back(distorted ? undistort_pixel(q) : q);
-      }
-      if (edge_points_.size() < 4) return false;
-      lines[e] = fit_line(edge_points_);
-    }
-    // Corner i starts edge i and ends edge i − 1.
-    for (std::size_t i = 0; i < 4; ++i) {
-      const cv::Vec3d& l1 = lines[(i + 3) % 4];
-      const cv::Vec3d& l2 = lines[i];
-      const double det = l1[0] * l2[1] - l2[0] * l1[1];
-      if (!(std::abs(det) > 1e-6)) return false;
-      const cv::Point2d x((l1[2] * l2[1] - l2[2] * l1[1]) / det,
-                          (l1[0] * l2[2] - l2[0] * l1[2]) / det);
-      c[i] = distorted ? distort_pixel(x) : x;
-    }
+void MarkerTracker::refine(const cv::Mat& gray, Seen& seen) {
+  EdgeMeasurement& edges = edges_[seen.layout_index];
+  if (options_.refinement == CornerRefinement::kEdgeLines &&
+      edge_refiner_.refine(gray, seen.corners, edges)) {
+    return;
   }
-  // A corner that moved by more than half a cell was not this marker's corner.
-  for (std::size_t i = 0; i < 4; ++i) {
-    const cv::Point2d m = c[i] - start[i];
-    if (!(std::hypot(m.x, m.y) <= std::max(2.0, 0.5 * cell))) return false;
-  }
-  for (std::size_t i = 0; i < 4; ++i) corners[i] = cv::Point2f(c[i]);
-  return true;
-}
-
-void MarkerTracker::refine(const cv::Mat& gray, std::array<cv::Point2f, 4>& corners) {
-  std::copy(corners.begin(), corners.end(), refined_.begin());
+  std::copy(seen.corners.begin(), seen.corners.end(), refined_.begin());
   const auto subpix = [&](int window_px) {
     const double side = std::hypot(refined_[1].x - refined_[0].x, refined_[1].y - refined_[0].y);
     const int w = window_px > 0
@@ -399,9 +252,11 @@ void MarkerTracker::refine(const cv::Mat& gray, std::array<cv::Point2f, 4>& corn
   } else if (options_.refinement == CornerRefinement::kEdgeLines) {
     // At the image border or with a torn edge there are too few profiles; the
     // corner-window method needs less of the edge.
-    if (!refine_edge_lines(gray, refined_)) subpix(0);
+    subpix(0);
   }
-  std::copy(refined_.begin(), refined_.end(), corners.begin());
+  std::copy(refined_.begin(), refined_.end(), seen.corners.begin());
+  // Corners refined another way are checked against the outline measured along them.
+  edge_refiner_.measure(gray, seen.corners, edges);
 }
 
 void MarkerTracker::normalize_seen() {
@@ -419,7 +274,7 @@ void MarkerTracker::normalize_seen() {
   cv::undistortPoints(distorted_, normalized_, cv::Matx33d::eye(), distortion_);
 }
 
-bool MarkerTracker::solve(TrackResult& result) {
+bool MarkerTracker::solve(int64_t t_us, TrackResult& result) {
   // The largest marker in view has the best-measured corners; its two IPPE poses seed
   // the solution.
   std::size_t primary = 0;
@@ -494,152 +349,220 @@ bool MarkerTracker::solve(TrackResult& result) {
       used = seen_.size();
     }
   }
-  if (count == 2 && errors[1] < errors[0]) {
+  if (used < seen_.size()) seen_.resize(used);
+
+  // Each candidate tested against the outlines this frame measured, on its own.
+  checker_.clear();
+  for (const Seen& seen : seen_) {
+    checker_.add(edges_[seen.layout_index], case_corners_[seen.layout_index]);
+  }
+  checker_.prepare();
+  std::array<PoseFit, 2> fits;
+  for (std::size_t k = 0; k < count; ++k) fits[k] = checker_.fit(candidates[k]);
+  if (count == 2 && fits[1].chi2 < fits[0].chi2) {
     std::swap(candidates[0], candidates[1]);
     std::swap(errors[0], errors[1]);
+    std::swap(fits[0], fits[1]);
   }
 
-  // The planar ambiguity: two poses, mirror images about the line of sight, that
-  // reproject alike when the markers are small or seen square-on. One frame's residuals
-  // then say little (corner noise decides which fits better), but the evidence adds up:
-  // the two branches are followed from frame to frame, each frame's poses matched to
-  // them by rotation, and each branch sums its poses' squared residuals with forgetting.
-  // The branch drawn changes only when the other's sum is kSwitchRatio times smaller, so
-  // the pose neither flips with the noise of one frame nor stays on a wrong branch once
-  // the frames say otherwise.
+  // Does this frame continue the previous one? Its marker where the fastest head could
+  // have moved it, and a pose of it that the previous pose could have become.
+  ImageFootprint footprint;
+  for (const cv::Point2f& c : seen_[0].corners)
+    footprint.centre += 0.25 * Eigen::Vector2d(c.x, c.y);
+  footprint.side_px = 0.25 * seen_[0].perimeter_px;
+  footprint.marker = static_cast<int>(seen_[0].layout_index);
+  bool continued = options_.temporal_disambiguation && motion_.image_continues(footprint, t_us);
+  if (continued) {
+    bool any = false;
+    for (std::size_t k = 0; k < count; ++k)
+      any = any || motion_.pose_continues(candidates[k], t_us);
+    continued = any;
+  }
+  if (!continued) branches_valid_ = false;
+
   std::size_t chosen = 0;
   const bool two_branches =
       count == 2 && rotation_angle_deg(candidates[0], candidates[1]) > kAmbiguityAngleDeg;
-  if (!two_branches) {
-    // Poses that nearly coincide leave the branches as they were; one clear pose ends
-    // the ambiguity.
-    if (count < 2) branches_valid_ = false;
-  } else if (!options_.temporal_disambiguation) {
-    result.ambiguous = errors[1] < std::max(kAmbiguityRatio * errors[0], kAlikePx);
+  if (two_branches) {
+    chosen = choose_branch(candidates, fits, continued, result);
+    result.other_chi2 = fits[1 - chosen].chi2;
   } else {
-    std::array<std::size_t, 2> branch_of = {0, 1};  // candidate k follows branch_of[k]
-    if (branches_valid_) {
-      const auto angle = [&](std::size_t k, std::size_t b) {
-        const Eigen::Quaterniond q(candidates[k].topLeftCorner<3, 3>());
-        return branches_[b].rotation.angularDistance(q);
-      };
-      if (angle(0, 1) + angle(1, 0) < angle(0, 0) + angle(1, 1)) branch_of = {1, 0};
-    }
-    for (std::size_t k = 0; k < 2; ++k) {
-      Branch& b = branches_[branch_of[k]];
-      const double evidence = errors[k] * errors[k];
-      b.score = branches_valid_ ? kBranchMemory * b.score + evidence : evidence;
-      // The branch's rotation follows its poses smoothed, so that matching the next
-      // frame's poses to the branches is not thrown by one frame's noise.
-      const Eigen::Quaterniond q(candidates[k].topLeftCorner<3, 3>());
-      b.rotation = branches_valid_ ? b.rotation.slerp(kBranchFollow, q) : q;
-    }
-    // Residuals of single frames decide nothing near the noise level, so the branch drawn
-    // last frame stays unless the other one's evidence is clearly better.
-    const std::size_t winner = branches_[0].score <= branches_[1].score ? 0 : 1;
-    if (!branches_valid_) {
-      current_branch_ = winner;
-    } else if (kSwitchRatio * branches_[1 - current_branch_].score <
-               branches_[current_branch_].score) {
-      current_branch_ = 1 - current_branch_;
-    }
-    branches_valid_ = true;
-    chosen = branch_of[0] == current_branch_ ? 0 : 1;
-    const double loser_score = branches_[1 - winner].score;
-    result.ambiguous = loser_score < kAmbiguityRatio * branches_[winner].score + kAlikeScore;
+    // One pose, or two that are the same to within a degree or two: nothing to settle.
+    branches_valid_ = false;
   }
   result.T_cam_marker = candidates[chosen];
   result.reprojection_error_px = errors[chosen];
+  result.fit = fits[chosen];
+  result.verified = fits[chosen].passed();
+  result.continued = continued;
   result.markers_used = static_cast<int>(used);
-  if (used < seen_.size()) seen_.resize(used);
+  if (result.verified) {
+    motion_.accept(result.T_cam_marker, footprint, t_us);
+  } else {
+    // A pose that does not explain its frame is no evidence for the next one.
+    motion_.reset();
+    branches_valid_ = false;
+  }
   return true;
 }
 
-TrackResult MarkerTracker::track(const cv::Mat& gray) {
-  TrackResult result;
-  const int64_t t0 = monotonic_us();
-  const cv::Rect full(0, 0, gray.cols, gray.rows);
-  bool searched_window = false;
-  // A rigid layout with markers out of sight searches the whole frame now and then, so
-  // that a marker coming back into view joins the solution.
-  const bool due_full_search = rigid_ && last_corners_.size() < 4 * layout_.size() &&
-                               ++frames_since_full_search_ >= kFullSearchEvery;
-  if (options_.roi_search && !last_corners_.empty() && !due_full_search) {
-    // The markers move a few pixels between frames at the head's speeds; half a side
-    // of margin also keeps the white quiet zone, which ArUco needs, in the window.
-    cv::Point2f lo = last_corners_.front(), hi = lo;
-    for (const cv::Point2f& p : last_corners_) {
-      lo = cv::Point2f(std::min(lo.x, p.x), std::min(lo.y, p.y));
-      hi = cv::Point2f(std::max(hi.x, p.x), std::max(hi.y, p.y));
+// The planar ambiguity: two poses, mirror images about the line of sight, that fit alike
+// when the markers are small or seen square-on. The chi-square of each against the
+// frame's outlines is −2 log of its likelihood, so their difference is the frame's
+// evidence for one over the other. When it is decisive the frame settles the pose on its
+// own. When it is not, frames that show the same pose add up their evidence (a sequential
+// test): the two branches are followed from frame to frame, each frame's poses matched to
+// them by rotation, and each branch sums its chi-square values with forgetting. The branch
+// drawn changes only when the other's sum is decisively smaller, so the pose neither flips
+// with the noise of one frame nor stays on a wrong branch once the frames say otherwise.
+// Frames that do not continue each other share no evidence.
+std::size_t MarkerTracker::choose_branch(const std::array<Eigen::Matrix4d, 2>& candidates,
+                                         const std::array<PoseFit, 2>& fits, bool continued,
+                                         TrackResult& result) {
+  // Poses that fail the check carry no likelihood worth comparing: the other one wins.
+  if (!fits[1].passed()) {
+    branches_valid_ = false;
+    result.ambiguous = false;
+    return 0;
+  }
+  const double frame_evidence = fits[1].chi2 - fits[0].chi2;  // ≥ 0: candidate 0 fits better
+  if (!continued || !branches_valid_) {
+    for (std::size_t k = 0; k < 2; ++k) {
+      branches_[k].rotation = Eigen::Quaterniond(candidates[k].topLeftCorner<3, 3>());
+      branches_[k].evidence = fits[k].chi2;
     }
-    const cv::Rect2f box(lo, hi);
-    double largest_side = 0;
-    for (std::size_t i = 0; i + 3 < last_corners_.size(); i += 4) {
-      largest_side =
-          std::max<double>(largest_side, std::hypot(last_corners_[i + 1].x - last_corners_[i].x,
-                                                    last_corners_[i + 1].y - last_corners_[i].y));
-    }
-    const auto margin = static_cast<float>(std::max(16.0, 0.5 * largest_side));
-    const cv::Rect window =
-        cv::Rect(cv::Point(static_cast<int>(box.x - margin), static_cast<int>(box.y - margin)),
-                 cv::Point(static_cast<int>(box.br().x + margin) + 1,
-                           static_cast<int>(box.br().y + margin) + 1)) &
-        full;
-    if (window.width >= 32 && window.height >= 32) {
-      detect(gray, window, options_.detect_scale);
-      searched_window = true;
-    }
+    branches_valid_ = true;
+    current_branch_ = 0;
+    result.ambiguous = frame_evidence < kDecisiveChi2;
+    return 0;
   }
-  bool found = searched_window && find_case_markers();
-  if (!found) {
-    detect(gray, full, options_.detect_scale);
-    found = find_case_markers();
+  std::array<std::size_t, 2> branch_of = {0, 1};  // candidate k follows branch_of[k]
+  const auto angle = [&](std::size_t k, std::size_t b) {
+    const Eigen::Quaterniond q(candidates[k].topLeftCorner<3, 3>());
+    return branches_[b].rotation.angularDistance(q);
+  };
+  if (angle(0, 1) + angle(1, 0) < angle(0, 0) + angle(1, 1)) branch_of = {1, 0};
+  for (std::size_t k = 0; k < 2; ++k) {
+    Branch& b = branches_[branch_of[k]];
+    b.evidence = kBranchMemory * b.evidence + fits[k].chi2;
+    // The branch's rotation follows its poses smoothed, so that matching the next frame's
+    // poses to the branches is not thrown by one frame's noise.
+    const Eigen::Quaterniond q(candidates[k].topLeftCorner<3, 3>());
+    b.rotation = b.rotation.slerp(kBranchFollow, q);
   }
-  // A marker far away may be too small to decode in the reduced image; the whole frame at
-  // full size costs more, but only while nothing is tracked.
-  if (!found && options_.detect_scale < 1.0) {
-    detect(gray, full, 1.0);
-    found = find_case_markers();
+  const std::size_t other = 1 - current_branch_;
+  // The frame decides when it is decisive on its own; the frames together when their
+  // sum is.
+  if (branch_of[0] == other && frame_evidence >= kDecisiveChi2) current_branch_ = other;
+  if (branches_[other].evidence + kDecisiveChi2 <= branches_[current_branch_].evidence) {
+    current_branch_ = other;
   }
-  if (!searched_window) frames_since_full_search_ = 0;
-  result.marker_ids = ids_;
-  if (!found) {
-    reset();
-    result.detect_us = monotonic_us() - t0;
-    return result;
-  }
+  const double settled = std::abs(branches_[0].evidence - branches_[1].evidence);
+  result.ambiguous = settled < kDecisiveChi2 && frame_evidence < kDecisiveChi2;
+  return branch_of[0] == current_branch_ ? 0 : 1;
+}
 
+bool MarkerTracker::measure_and_solve(const cv::Mat& gray, int64_t t_us, TrackResult& result) {
   const int64_t t_refine = monotonic_us();
   for (Seen& seen : seen_) {
     const std::vector<cv::Point2f>& detected = corners_[seen.detection];
     std::copy(detected.begin(), detected.end(), seen.corners.begin());
-    refine(gray, seen.corners);
+    refine(gray, seen);
     seen.perimeter_px = 0;
     for (std::size_t i = 0; i < 4; ++i) {
       const cv::Point2f d = seen.corners[(i + 1) % 4] - seen.corners[i];
       seen.perimeter_px += std::hypot(d.x, d.y);
     }
   }
-  const int64_t t1 = monotonic_us();
-  result.refine_us = t1 - t_refine;
-  result.detect_us = t1 - t0;
+  const int64_t t_solve = monotonic_us();
+  result.refine_us += t_solve - t_refine;
+  const bool solved = solve(t_us, result);
+  result.pose_us += monotonic_us() - t_solve;
+  return solved;
+}
 
-  const bool solved = solve(result);
-  result.pose_us = monotonic_us() - t1;
-  if (!solved) {
+cv::Rect MarkerTracker::search_window(const cv::Mat& gray) const {
+  // The markers move a few pixels between frames at the head's speeds; half a side of
+  // margin also keeps the white quiet zone, which ArUco needs, in the window.
+  cv::Point2f lo = last_corners_.front(), hi = lo;
+  for (const cv::Point2f& p : last_corners_) {
+    lo = cv::Point2f(std::min(lo.x, p.x), std::min(lo.y, p.y));
+    hi = cv::Point2f(std::max(hi.x, p.x), std::max(hi.y, p.y));
+  }
+  const cv::Rect2f box(lo, hi);
+  double largest_side = 0;
+  for (std::size_t i = 0; i + 3 < last_corners_.size(); i += 4) {
+    largest_side =
+        std::max<double>(largest_side, std::hypot(last_corners_[i + 1].x - last_corners_[i].x,
+                                                  last_corners_[i + 1].y - last_corners_[i].y));
+  }
+  const auto margin = static_cast<float>(std::max(16.0, 0.5 * largest_side));
+  return cv::Rect(cv::Point(static_cast<int>(box.x - margin), static_cast<int>(box.y - margin)),
+                  cv::Point(static_cast<int>(box.br().x + margin) + 1,
+                            static_cast<int>(box.br().y + margin) + 1)) &
+         cv::Rect(0, 0, gray.cols, gray.rows);
+}
+
+TrackResult MarkerTracker::track(const cv::Mat& gray, int64_t t_us) {
+  TrackResult result;
+  const int64_t t0 = monotonic_us();
+  const cv::Rect full(0, 0, gray.cols, gray.rows);
+  // A rigid layout with markers out of sight searches the whole frame now and then, so
+  // that a marker coming back into view joins the solution.
+  const bool due_full_search = rigid_ && last_corners_.size() < 4 * layout_.size() &&
+                               ++frames_since_full_search_ >= kFullSearchEvery;
+  bool found = false;
+  bool solved = false;
+  if (options_.roi_search && !last_corners_.empty() && !due_full_search) {
+    const cv::Rect window = search_window(gray);
+    if (window.width >= 32 && window.height >= 32) {
+      detect(gray, window, options_.detect_scale);
+      found = find_case_markers();
+      if (found) solved = measure_and_solve(gray, t_us, result);
+      // The window is the past's guess; when what it holds does not check out, the
+      // whole frame decides.
+      if (found && !(solved && result.verified)) {
+        result.searched_again = true;
+        found = solved = false;
+      }
+    }
+  }
+  if (!found) {
+    frames_since_full_search_ = 0;
+    detect(gray, full, options_.detect_scale);
+    found = find_case_markers();
+    // A marker far away may be too small to decode in the reduced image; the whole frame
+    // at full size costs more, but only while nothing is tracked.
+    if (!found && options_.detect_scale < 1.0) {
+      detect(gray, full, 1.0);
+      found = find_case_markers();
+    }
+    if (found) solved = measure_and_solve(gray, t_us, result);
+  }
+  result.marker_ids = ids_;
+  result.detect_us = monotonic_us() - t0 - result.pose_us;
+  if (!found || !solved) {
     result.T_cam_marker = Eigen::Matrix4d::Identity();
     result.reprojection_error_px = 0;
     result.markers_used = 0;
     result.ambiguous = false;
-    reset();
+    result.verified = false;
+    result.fit = {};
+    result.continued = false;
+    // The search window is gone with the marker; the motion model and the ambiguity's
+    // evidence stay, so that a marker covered for a moment continues where it was.
+    last_corners_.clear();
     return result;
   }
   std::copy(seen_[0].corners.begin(), seen_[0].corners.end(), result.corners.begin());
   result.marker_id = layout_[seen_[0].layout_index].id;
   result.detected = true;
   last_corners_.clear();
-  for (const Seen& seen : seen_) {
-    last_corners_.insert(last_corners_.end(), seen.corners.begin(), seen.corners.end());
+  if (result.verified) {
+    for (const Seen& seen : seen_) {
+      last_corners_.insert(last_corners_.end(), seen.corners.begin(), seen.corners.end());
+    }
   }
   return result;
 }

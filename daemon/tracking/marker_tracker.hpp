@@ -2,12 +2,21 @@
 // Finds the case's square markers in a grey camera frame and computes the case's pose.
 // Detection is OpenCV's ArUco module; the corners are then refined at full resolution
 // (by default: straight lines fitted to the sub-pixel edge of the marker's black border,
-// intersected), and the pose is solvePnP with SOLVEPNP_IPPE_SQUARE, the solver made for
-// exactly this problem (four coplanar corners of a square of known side), on the largest
-// marker in view. With a rigid layout of several markers (the case's [[marker]] tables)
-// both of its IPPE poses are refined over every corner seen, and the better one is kept.
-// The planar ambiguity that is left (two poses that reproject alike) is settled by
-// temporal consistency: the pose nearer the previous frame's.
+// intersected; edge_refinement.hpp), and the pose is solvePnP with SOLVEPNP_IPPE_SQUARE,
+// the solver made for exactly this problem (four coplanar corners of a square of known
+// side), on the largest marker in view. With a rigid layout of several markers (the
+// case's [[marker]] tables) both of its IPPE poses are refined over every corner seen.
+//
+// The previous frame is a hint that is checked, never a truth:
+// - every pose is tested on this frame alone against the measured outlines, with the
+//   frame's own edge noise (pose_check.hpp); a pose that fails is reported unverified
+//   and must not be drawn as tracked;
+// - the planar ambiguity (two poses that reproject alike) is settled by this frame when
+//   its evidence is decisive, and by the frames before only while the motion model
+//   (motion_model.hpp) says they show the same pose; after a jump, a gap or a loss the
+//   evidence starts again;
+// - a search window from the previous frame that yields a pose that fails is followed
+//   by a search of the whole frame.
 #include <array>
 #include <cstdint>
 #include <optional>
@@ -22,6 +31,9 @@
 #include "daemon/config/case.hpp"
 #include "daemon/config/config.hpp"
 #include "daemon/model/camera.hpp"
+#include "daemon/tracking/edge_refinement.hpp"
+#include "daemon/tracking/motion_model.hpp"
+#include "daemon/tracking/pose_check.hpp"
 
 namespace ostd::tracking {
 
@@ -35,12 +47,28 @@ struct TrackResult {
   // Identity when not detected.
   Eigen::Matrix4d T_cam_marker = Eigen::Matrix4d::Identity();
   double reprojection_error_px = 0.0;  // RMS over the corners used
-  // The planar ambiguity was not settled: the two poses reproject alike, differ by more
-  // than a few degrees, and no earlier frame tells which is right. The pose is a guess.
+  // The pose explains the frame: its corners fit the measured outlines within what this
+  // frame's edge noise allows (fit below). A pose that is not verified is a detection
+  // that does not add up — a corner not refined, a misdetection — and is never drawn.
+  bool verified = false;
+  PoseFit fit;
+  // The planar ambiguity was not settled: the two poses fit alike, differ by more than
+  // a degree or two, and neither this frame nor the frames before it that show the same
+  // pose tell which is right. The pose is a guess.
   bool ambiguous = false;
+  // The chi-square of the planar ambiguity's other pose on this frame, when there are two
+  // poses more than a degree or two apart; negative when there is one.
+  double other_chi2 = -1;
+  // The motion model found this frame a continuation of the previous one, so the
+  // previous frames' evidence was used; false for the first frame and after a jump, a
+  // gap or a loss, when the frame stood on its own. A pose filter should restart then.
+  bool continued = false;
+  // The search window around the previous frame's markers found nothing that checked
+  // out, and the whole frame was searched.
+  bool searched_again = false;
   int64_t detect_us = 0;  // time in detection + corner refinement
   int64_t refine_us = 0;  // the corner refinement's part of detect_us
-  int64_t pose_us = 0;    // time in solvePnP
+  int64_t pose_us = 0;    // time in solvePnP and the pose check
   // The refined corners of marker_id in pixels, ArUco order (top-left, top-right,
   // bottom-right, bottom-left of the marker); valid when detected.
   std::array<cv::Point2f, 4> corners{};
@@ -75,9 +103,12 @@ struct TrackerOptions {
   // whole frame only when it is not there. marker_ids then lists the ids seen in the
   // window.
   bool roi_search = false;
-  // Settle the planar ambiguity by the previous frame's pose (false: always take the
-  // pose that reprojects best, as OpenCV does; for comparison in tests and benchmarks).
+  // Settle the planar ambiguity with the frames before this one when the motion model
+  // says they show the same pose (false: every frame on its own, taking the pose that
+  // fits best; for comparison in tests and benchmarks).
   bool temporal_disambiguation = true;
+  PoseCheckOptions check;
+  MotionLimits motion;
 };
 
 // The options the config asks for ([tracking] roi_search and detect_scale); the rest
@@ -97,9 +128,12 @@ class MarkerTracker {
                 const model::Distortion& distortion, const TrackerOptions& options = {},
                 const std::vector<config::LayoutMarker>& layout = {});
 
-  // `gray` is CV_8UC1. Never throws for a frame without a marker: that is ordinary.
-  TrackResult track(const cv::Mat& gray);
-  // Forget the previous frame (its pose and search window), e.g. after a pause.
+  // `gray` is CV_8UC1, captured at t_capture_us (CLOCK_MONOTONIC microseconds): the
+  // motion model judges from these times whether the previous frame is evidence for this
+  // one. Never throws for a frame without a marker: that is ordinary.
+  TrackResult track(const cv::Mat& gray, int64_t t_capture_us);
+  // Forget the previous frames (pose, search window, ambiguity evidence), e.g. after a
+  // pause.
   void reset();
 
  private:
@@ -119,14 +153,20 @@ class MarkerTracker {
   // Fills seen_ with the layout markers among the detections (the first alternative
   // only, without a rigid layout); false when there is none.
   bool find_case_markers();
-  void refine(const cv::Mat& gray, std::array<cv::Point2f, 4>& corners);
+  // Refines and measures seen_'s corners, then solves and checks the pose into `result`.
+  // False when no pose could be solved.
+  bool measure_and_solve(const cv::Mat& gray, int64_t t_us, TrackResult& result);
+  void refine(const cv::Mat& gray, Seen& seen);
   // Normalised, undistorted image points of seen_[i] into normalized_[4i, 4i + 4).
   void normalize_seen();
-  bool solve(TrackResult& result);
-  bool refine_edge_lines(const cv::Mat& gray, std::vector<cv::Point2f>& corners);
-  // Ideal (undistorted) pixel ↔ the lens's pixel, for fitting straight lines.
-  cv::Point2d undistort_pixel(const cv::Point2d& p) const;
-  cv::Point2d distort_pixel(const cv::Point2d& p) const;
+  bool solve(int64_t t_us, TrackResult& result);
+  // Chooses between two candidate poses of the planar ambiguity (fits[0] the better on
+  // this frame), using the previous frames when `continued`. Returns the index chosen
+  // and sets result.ambiguous.
+  std::size_t choose_branch(const std::array<Eigen::Matrix4d, 2>& candidates,
+                            const std::array<PoseFit, 2>& fits, bool continued,
+                            TrackResult& result);
+  cv::Rect search_window(const cv::Mat& gray) const;
 
   config::TrackingConfig config_;
   TrackerOptions options_;
@@ -143,10 +183,14 @@ class MarkerTracker {
   std::vector<std::vector<cv::Point3d>> square_corners_;
   std::vector<Eigen::Matrix4d> T_marker_case_;
   int marker_cells_ = 0;  // cells across a marker, border included
-  // The two branches of the planar ambiguity, followed over frames (see solve()).
+  EdgeRefiner edge_refiner_;
+  PoseChecker checker_;
+  MotionModel motion_;
+  // The two branches of the planar ambiguity, followed over frames that continue each
+  // other (see choose_branch()).
   struct Branch {
     Eigen::Quaterniond rotation = Eigen::Quaterniond::Identity();  // smoothed over frames
-    double score = 0;  // its squared residuals summed with forgetting, px²
+    double evidence = 0;  // its chi-square values summed with forgetting
   };
   std::array<Branch, 2> branches_{};
   bool branches_valid_ = false;
@@ -160,9 +204,8 @@ class MarkerTracker {
   std::vector<std::vector<cv::Point2f>> rejected_;
   std::vector<int> ids_;
   std::vector<Seen> seen_;
+  std::vector<EdgeMeasurement> edges_;  // per layout marker, this frame's outline
   std::vector<cv::Point2f> refined_ = std::vector<cv::Point2f>(4);
-  std::vector<cv::Point2d> edge_points_;
-  std::vector<float> profile_;
   std::vector<cv::Point2d> distorted_;   // normalised corners of every marker seen
   std::vector<cv::Point2d> normalized_;  // and undistorted
   std::vector<cv::Point2d> marker_normalized_ = std::vector<cv::Point2d>(4);

@@ -46,10 +46,12 @@ void track_benchmark(benchmark::State& state, bool daemon_options, const char* c
   if (daemon_options) options = tracking::tracker_options(cfg.tracking);
   tracking::MarkerTracker tracker(cfg.tracking, bench::intrinsics_of(cfg.sim), model::Distortion{},
                                   options, c.markers);
-  for (int i = 0; i < 3; ++i) tracker.track(frame.gray);  // the steady state
+  // The same frame again and again, 30 fps apart: the steady state of a still head.
+  int64_t t_us = 0;
+  for (int i = 0; i < 3; ++i) tracker.track(frame.gray, t_us += 33333);
   const uint64_t allocations_before = bench::allocations_so_far();
   for (auto _ : state) {
-    const tracking::TrackResult r = tracker.track(frame.gray);
+    const tracking::TrackResult r = tracker.track(frame.gray, t_us += 33333);
     if (!r.detected) state.SkipWithError("marker not found");
     benchmark::DoNotOptimize(r.T_cam_marker);
   }

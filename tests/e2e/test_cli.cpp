@@ -94,9 +94,10 @@ TEST_F(Cli, RunOnTheSimulatedHeadsetTracksAndWritesThePicture) {
       run_ostd({"run", "--config", config.string(), "--frames", "300", "--png", png.string()}, 300);
   ASSERT_EQ(r.status, 0) << r.err;
   // At 240 fps pacing and a status line a second there is at least one status line.
-  EXPECT_TRUE(std::regex_search(r.err, std::regex("ostd: [0-9.]+ fps \\| tracking [0-9]+/[0-9]+ "
-                                                  "\\(low confidence [0-9]+\\) \\| "
-                                                  "latency p50 [0-9.]+ ms p99 [0-9.]+ ms")))
+  EXPECT_TRUE(
+      std::regex_search(r.err, std::regex("ostd: [0-9.]+ fps \\| tracking [0-9]+/[0-9]+ "
+                                          "\\(low confidence [0-9]+, rejected [0-9]+\\) \\| "
+                                          "latency p50 [0-9.]+ ms p99 [0-9.]+ ms")))
       << r.err;
   std::smatch m;
   ASSERT_TRUE(
@@ -229,14 +230,16 @@ TEST_F(Cli, AnAmbiguousPoseIsDrawnAsLowConfidence) {
       write("ostd.toml", test_config("[camera]\nfps = 240.0\n[sim]\npath = \"static\"\n"
                                      "distance_mm = 1200.0\ncenter_mm = [0.0, 0.0]\n"
                                      "tilt_deg = [5.0, 2.5, 0.0]\nnoise_sigma = 6.0\n"));
-  const ProcessResult r = run_ostd({"run", "--config", config.string(), "--frames", "20"});
+  // The first frames of a small marker far away cannot tell the planar ambiguity's two
+  // poses apart (later ones add up their evidence and settle it: test_tracking).
+  const ProcessResult r = run_ostd({"run", "--config", config.string(), "--frames", "2"});
   ASSERT_EQ(r.status, 0) << r.err;
   std::smatch m;
   ASSERT_TRUE(std::regex_search(
       r.err, m, std::regex("tracked ([0-9]+) \\([0-9.]+ %, low confidence ([0-9]+)")))
       << r.err;
-  EXPECT_EQ(std::stoi(m[1]), 20) << r.err;
-  EXPECT_GE(std::stoi(m[2]), 10) << r.err;
+  EXPECT_EQ(std::stoi(m[1]), 2) << r.err;
+  EXPECT_EQ(std::stoi(m[2]), 2) << r.err;
 }
 
 TEST_F(Cli, MissingConfigNamesTheFile) {

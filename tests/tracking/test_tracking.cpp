@@ -54,7 +54,7 @@ TEST(MarkerTracker, RecoversThePoseOfAPastedFrontalMarker) {
 
   config::TrackingConfig cfg;  // DICT_4X4_50, id 0, 50 mm
   MarkerTracker tracker(cfg, k, model::Distortion{});
-  const TrackResult r = tracker.track(image);
+  const TrackResult r = tracker.track(image, 0);
   ASSERT_TRUE(r.detected);
   EXPECT_EQ(r.marker_id, 0);
   const double z = k.fx * cfg.marker_size_mm / n;
@@ -78,7 +78,7 @@ TEST(MarkerTracker, RecoversThePoseOfAPastedFrontalMarker) {
 TEST(MarkerTracker, AFrameWithoutTheMarkerIsNotDetected) {
   cv::Mat image(480, 640, CV_8UC1, cv::Scalar(128));
   MarkerTracker tracker(config::TrackingConfig{}, table1(), model::Distortion{});
-  const TrackResult r = tracker.track(image);
+  const TrackResult r = tracker.track(image, 0);
   EXPECT_FALSE(r.detected);
   EXPECT_TRUE(r.marker_ids.empty());
 }
@@ -90,7 +90,7 @@ TEST(MarkerTracker, AMarkerNotOfTheCaseCarriesNoPose) {
                         1);
   marker.copyTo(image(cv::Rect(200, 150, 120, 120)));
   MarkerTracker tracker(config::TrackingConfig{}, table1(), model::Distortion{});
-  const TrackResult r = tracker.track(image);
+  const TrackResult r = tracker.track(image, 0);
   EXPECT_FALSE(r.detected);
   ASSERT_EQ(r.marker_ids.size(), 1u);
   EXPECT_EQ(r.marker_ids[0], 7);
@@ -130,7 +130,7 @@ TEST(MarkerTracker, PoseOnTheSimulatedXyTableIsWithinBounds) {
   double worst_rotation = 0;
   while (std::optional<capture::Frame> frame = source->next()) {
     ASSERT_TRUE(frame->T_cam_marker_truth);
-    const TrackResult r = tracker.track(frame->gray);
+    const TrackResult r = tracker.track(frame->gray, frame->t_capture_us);
     ASSERT_TRUE(r.detected) << "frame " << frame->sequence;
     const Eigen::Matrix4d& truth = *frame->T_cam_marker_truth;
     const Eigen::Vector3d d = r.T_cam_marker.topRightCorner<3, 1>() - truth.topRightCorner<3, 1>();
@@ -154,6 +154,9 @@ struct FlipCount {
   int frames = 0;
   int flips = 0;
   int ambiguous = 0;
+  int confident_flips = 0;  // flipped and neither ambiguous nor unverified
+  int late_flips = 0;       // in the second half of the frames
+  int late_ambiguous = 0;
 };
 FlipCount count_flips(const config::SimConfig& sim, bool temporal, double flip_deg) {
   config::CameraConfig camera;
@@ -163,21 +166,29 @@ FlipCount count_flips(const config::SimConfig& sim, bool temporal, double flip_d
   TrackerOptions options;
   options.temporal_disambiguation = temporal;
   MarkerTracker tracker(tracking, table1(), model::Distortion{}, options);
+  const int total = (4 * sim.steps + 1) * sim.frames_per_step;  // the sweep 0, −s..s, 0
   FlipCount count;
+  int n = 0;
+  // 30 fps apart, as a camera delivers them.
   while (std::optional<capture::Frame> frame = source->next()) {
-    const TrackResult r = tracker.track(frame->gray);
+    const TrackResult r = tracker.track(frame->gray, ++n * 33333);
     if (!r.detected) continue;
     ++count.frames;
-    if (rotation_error_deg(r.T_cam_marker, *frame->T_cam_marker_truth) > flip_deg) ++count.flips;
-    if (r.ambiguous) ++count.ambiguous;
+    const bool late = n > total / 2;
+    const bool flipped = rotation_error_deg(r.T_cam_marker, *frame->T_cam_marker_truth) > flip_deg;
+    count.flips += flipped;
+    count.ambiguous += r.ambiguous;
+    count.confident_flips += flipped && r.verified && !r.ambiguous;
+    count.late_flips += late && flipped;
+    count.late_ambiguous += late && r.ambiguous;
   }
   return count;
 }
 
-// A small marker far away, tilted, in a noisy image: its two IPPE poses reproject within
-// the corner noise of each other, so taking the better-fitting one each frame (what
-// OpenCV does) flips the tilt back and forth. Temporal consistency keeps the pose the
-// first frame settled on.
+// A small marker far away, tilted, in a noisy image: its two IPPE poses fit within the
+// corner noise of each other, so taking the better-fitting one each frame (what OpenCV
+// does) flips the tilt back and forth. One frame cannot tell which is right and says so;
+// the frames of a marker that does not move add up their evidence until it settles.
 TEST(MarkerTracker, TemporalConsistencyKeepsThePlanarAmbiguityFromFlipping) {
   config::SimConfig sim;
   sim.path = "static";
@@ -191,19 +202,23 @@ TEST(MarkerTracker, TemporalConsistencyKeepsThePlanarAmbiguityFromFlipping) {
   const FlipCount raw = count_flips(sim, false, flip_deg);
   const FlipCount kept = count_flips(sim, true, flip_deg);
   std::printf(
-      "planar ambiguity: %d of %d frames flipped without temporal consistency, %d of %d "
-      "with it (%d reported ambiguous)\n",
-      raw.flips, raw.frames, kept.flips, kept.frames, kept.ambiguous);
+      "planar ambiguity: %d of %d frames flipped without temporal consistency (%d reported "
+      "ambiguous), %d of %d with it (%d reported ambiguous, %d of them in the second half)\n",
+      raw.flips, raw.frames, raw.ambiguous, kept.flips, kept.frames, kept.ambiguous,
+      kept.late_ambiguous);
   ASSERT_GE(raw.frames, 35);
   ASSERT_GE(kept.frames, 35);
   // The case the feature is for must occur here, or this test proves nothing.
   EXPECT_GE(raw.flips, 3) << "the set-up no longer produces ambiguous frames";
-  // With history the first frame's choice is kept: all frames agree with it. When the
-  // first frame chose wrong, all are flipped; either way the pose does not jump.
-  EXPECT_TRUE(kept.flips == 0 || kept.flips == kept.frames)
-      << kept.flips << " of " << kept.frames << " frames flipped";
-  // And the tracker says what it is: a pose the frames cannot confirm.
-  EXPECT_GE(kept.ambiguous, kept.frames / 2);
+  // A frame on its own never draws the other pose as if it were sure of it.
+  EXPECT_EQ(raw.confident_flips, 0);
+  EXPECT_EQ(kept.confident_flips, 0);
+  // The frames together settle what one frame cannot: fewer flips, fewer frames called
+  // ambiguous, and once settled the pose stays.
+  EXPECT_LT(kept.flips, raw.flips);
+  EXPECT_LT(kept.ambiguous, raw.ambiguous);
+  EXPECT_EQ(kept.late_flips, 0);
+  EXPECT_EQ(kept.late_ambiguous, 0);
 }
 
 // The same marker near and turned further: the wrong pose reprojects pixels off, so the
@@ -278,7 +293,7 @@ LayoutErrors track_layout(const std::vector<config::LayoutMarker>& shown,
       }
       cv::fillConvexPoly(frame->gray, quad, cv::Scalar(180));
     }
-    const TrackResult r = tracker.track(frame->gray);
+    const TrackResult r = tracker.track(frame->gray, frame->t_capture_us);
     if (!r.detected) continue;
     ++e.detected;
     e.min_used = std::min(e.min_used, r.markers_used);
@@ -413,7 +428,7 @@ TEST(MarkerTracker, ACubeOfMarkersIsSolvedAsOneBody) {
   ASSERT_EQ(visible, 3) << "the view must show all three faces";
 
   MarkerTracker tracker(config::TrackingConfig{}, k, model::Distortion{}, TrackerOptions{}, cube);
-  const TrackResult r = tracker.track(image);
+  const TrackResult r = tracker.track(image, 0);
   ASSERT_TRUE(r.detected);
   EXPECT_EQ(r.markers_used, 3);
   EXPECT_FALSE(r.ambiguous);
