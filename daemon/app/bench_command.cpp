@@ -10,6 +10,7 @@
 #include "daemon/app/session.hpp"
 #include "daemon/app/soak_benchmark.hpp"
 #include "daemon/bench/accuracy_experiment.hpp"
+#include "daemon/bench/independent_experiment.hpp"
 #include "daemon/bench/tracking_benchmark.hpp"
 #include "daemon/calibration/calibration_file.hpp"
 #include "daemon/common/error.hpp"
@@ -23,6 +24,7 @@ struct BenchArgs {
   std::filesystem::path case_file;  // accuracy: the case whose markers are tracked
   bool quick = false;
   int frames = 255;
+  int clutter_frames = 40;
 };
 
 // Runs `body`, turning the errors of a bad input into a message and exit status 1.
@@ -56,6 +58,15 @@ int bench_accuracy(const BenchArgs& args) {
       std::cout << '\n';
       bench::print_refinement_table(
           std::cout, bench::compare_refinements(options, {"clean", "noise", "defocus"}));
+      // Frames not from the simulator: unrelated poses and jumps, beside OpenCV.
+      std::cout << '\n';
+      std::vector<bench::IndependentResult> independent;
+      for (const bench::IndependentSetup& setup :
+           bench::standard_independent_setups(args.quick ? 30 : 150)) {
+        independent.push_back(
+            bench::run_independent(setup, cfg.tracking, tracking::tracker_options(cfg.tracking)));
+      }
+      bench::print_independent_table(std::cout, independent);
     }
     if (!args.plot.empty()) {
       bench::write_fig8_plot(args.plot, rows, "noise");
@@ -71,6 +82,9 @@ int bench_tracking(const BenchArgs& args) {
     const bench::TrackingBenchmarkOptions options =
         bench::default_tracking_benchmark(cfg, args.frames);
     bench::print_tracking_table(std::cout, options, bench::run_tracking_benchmark(options));
+    std::cout << '\n';
+    bench::print_clutter_table(std::cout,
+                               bench::run_clutter_benchmark(options, args.clutter_frames));
     std::cout.flush();
   });
 }
@@ -103,6 +117,11 @@ void add_bench_commands(CLI::App& app, int& status) {
       "tracking", "Per-stage tracking times against OpenCV's default ArUco and AprilTag 3");
   speed->add_option("--config", args->config, "Configuration file")->capture_default_str();
   speed->add_option("--frames", args->frames, "Frames per camera")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  speed
+      ->add_option("--clutter-frames", args->clutter_frames,
+                   "Cluttered frames per camera (the slow paths)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   speed->callback([args, &status] { status = bench_tracking(*args); });

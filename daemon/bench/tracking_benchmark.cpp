@@ -18,6 +18,8 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "daemon/bench/independent_experiment.hpp"
+#include "daemon/bench/warped_marker_frames.hpp"
 #include "daemon/capture/sim_source.hpp"
 #include "daemon/common/error.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
@@ -325,6 +327,100 @@ std::vector<PipelineResult> run_tracking_benchmark(const TrackingBenchmarkOption
   }
   cv::setNumThreads(threads);
   return rows;
+}
+
+std::vector<ClutterResult> run_clutter_benchmark(const TrackingBenchmarkOptions& o, int frames) {
+  if (frames < 1) throw Error("bench tracking: --frames must be at least 1");
+  const int threads = cv::getNumThreads();
+  cv::setNumThreads(1);
+  std::vector<ClutterResult> rows;
+  config::TrackingConfig tracking;
+  tracking.dictionary = kDictionary;
+  tracking.marker_ids = {kMarkerId};
+  tracking.marker_size_mm = o.marker_size_mm;
+  try {
+    for (const CameraSetup& camera : o.cameras) {
+      const WarpedCamera warped = paper_camera(camera.width, camera.height);
+      PrintedMarker marker;
+      marker.dictionary = kDictionary;
+      marker.id = kMarkerId;
+      marker.side_mm = o.marker_size_mm;
+      WarpedMarkerRenderer renderer(warped, marker);
+      const std::vector<cv::Mat> backgrounds = load_backgrounds(
+          opencv_sample_images(), camera.width, camera.height, default_background_names());
+      WarpedImaging imaging;
+      imaging.blur_sigma_px = o.condition.defocus_sigma_px * camera.width / 640.0;
+      imaging.noise_sigma = o.condition.noise_sigma;
+      std::mt19937_64 rng(o.sim.seed);
+      tracking::MarkerTracker tracker(tracking, warped.intrinsics, warped.distortion, o.tracker);
+      OpenCvDefault opencv(camera.sim, o.marker_size_mm);
+      ClutterResult r;
+      r.camera = camera.name;
+      std::vector<double> reacquisition, window, no_marker, baseline;
+      const auto period_us = static_cast<int64_t>(1e6 / o.fps);
+      int64_t t_us = 0;
+      const auto timed = [&](const cv::Mat& gray, std::vector<double>* into) {
+        t_us += period_us;
+        const auto t0 = Clock::now();
+        const tracking::TrackResult result = tracker.track(gray, t_us);
+        if (into != nullptr) into->push_back(us_since(t0));
+        return result.detected && result.verified;
+      };
+      cv::Mat gray;
+      for (int n = -1; n < frames; ++n) {  // frame −1 warms up, untimed
+        const cv::Mat& background =
+            backgrounds[static_cast<std::size_t>(n + 1) % backgrounds.size()];
+        renderer.render(random_marker_pose(rng, renderer, PoseRange{}), background, imaging,
+                        static_cast<uint64_t>(n + 1), gray);
+        const bool timing = n >= 0;
+        // The marker gone for a few frames: the photograph alone.
+        for (int k = 0; k < 4; ++k) timed(background, timing ? &no_marker : nullptr);
+        const bool found = timed(gray, timing ? &reacquisition : nullptr);
+        bool kept = found;
+        for (int k = 0; k < 3; ++k) kept = timed(gray, timing ? &window : nullptr) && kept;
+        const Sample s = opencv.run(gray);
+        if (!timing) continue;
+        ++r.frames;
+        r.reacquired += found;
+        r.windowed += kept;
+        r.opencv_found += s.detected;
+        baseline.push_back(s.detect + s.pose);
+      }
+      r.reacquisition = stage_stats(reacquisition);
+      r.window = stage_stats(window);
+      r.no_marker = stage_stats(no_marker);
+      r.opencv = stage_stats(baseline);
+      rows.push_back(r);
+    }
+  } catch (...) {
+    cv::setNumThreads(threads);
+    throw;
+  }
+  cv::setNumThreads(threads);
+  return rows;
+}
+
+void print_clutter_table(std::ostream& out, const std::vector<ClutterResult>& rows) {
+  out << "cluttered frames: the marker on Debian's opencv-doc photographs at unrelated poses "
+         "(340-460 mm, tilt up to 26 deg), one thread; times in ms, p50/p99\n";
+  char line[300];
+  std::snprintf(line, sizeof line, "%-9s %-7s %-22s %-22s %-16s %-22s\n", "camera", "frames",
+                "after a loss (found)", "search window (kept)", "no marker", "opencv-default");
+  out << line;
+  const auto ms = [](const StageStats& s) {
+    return fixed(s.p50_us / 1000, 3) + "/" + fixed(s.p99_us / 1000, 3);
+  };
+  for (const ClutterResult& r : rows) {
+    std::snprintf(
+        line, sizeof line, "%-9s %-7d %-22s %-22s %-16s %-22s\n", r.camera.c_str(), r.frames,
+        (ms(r.reacquisition) + " (" + std::to_string(r.reacquired) + ")").c_str(),
+        (ms(r.window) + " (" + std::to_string(r.windowed) + ")").c_str(), ms(r.no_marker).c_str(),
+        (ms(r.opencv) + " (" + std::to_string(r.opencv_found) + ")").c_str());
+    out << line;
+  }
+  out << "goals (issue 8): after a loss < 2 ms per 1280x720 frame, search window < 0.5 ms, "
+         "both p50; no marker no dearer than after a loss (one frame in four also searches "
+         "the whole frame at full size, for a marker too small for the reduced image)\n";
 }
 
 void print_tracking_table(std::ostream& out, const TrackingBenchmarkOptions& o,

@@ -44,4 +44,18 @@ std::vector<PipelineResult> run_tracking_benchmark(const TrackingBenchmarkOption
 void print_tracking_table(std::ostream& out, const TrackingBenchmarkOptions& options,
                           const std::vector<PipelineResult>& rows);
 
+// The slow paths, on cluttered frames: the marker texture-mapped onto Debian's photographs
+// (warped_marker_frames) at unrelated poses. Per frame, on one thread: the frame after a
+// loss (reacquisition), the same frame again 1/fps later (the search window), frames with
+// no marker at all (the photograph alone, several in a row), and OpenCV's default ArUco +
+// solvePnP on the frame with the marker.
+struct ClutterResult {
+  std::string camera;
+  int frames = 0, reacquired = 0, windowed = 0, opencv_found = 0;
+  StageStats reacquisition, window, no_marker, opencv;
+};
+std::vector<ClutterResult> run_clutter_benchmark(const TrackingBenchmarkOptions& options,
+                                                 int frames);
+void print_clutter_table(std::ostream& out, const std::vector<ClutterResult>& rows);
+
 }  // namespace ostd::bench

@@ -16,9 +16,13 @@ constexpr double kProfileStepPx = 0.5;
 constexpr int kMaxProfiles = 64;
 constexpr double kMinContrast = 12.0;
 constexpr std::size_t kMinPointsPerEdge = 4;
-// Two passes: the first centres the profiles on the coarse corners' lines (up to a few
-// pixels off after reduced-image detection), the second on the refined ones.
-constexpr int kEdgePasses = 2;
+// Passes until the corners move less than kConvergedPx: the first centres the profiles on
+// the coarse corners' lines (up to a few pixels off after reduced-image detection), the
+// next on the refined ones. Where a profile starts and ends depends on the corners, so a
+// small marker needs a pass or two more before its corners no longer depend on where the
+// detector put them.
+constexpr int kMaxEdgePasses = 5;
+constexpr double kConvergedPx = 0.01;
 
 // Bilinear grey level at (x, y); the caller keeps (x, y) at least one pixel inside.
 float bilinear(const cv::Mat& gray, double x, double y) {
@@ -201,14 +205,19 @@ bool EdgeRefiner::refine(const cv::Mat& gray, std::array<cv::Point2f, 4>& corner
   for (std::size_t i = 0; i < 4; ++i) c[i] = corners[i];
   const std::array<cv::Point2d, 4> start = c;
   double cell = 0;
-  for (int pass = 0; pass < kEdgePasses; ++pass) {
+  for (int pass = 0; pass < kMaxEdgePasses; ++pass) {
     std::array<cv::Point2d, 4> ideal;
     if (!measure_pass(gray, c, cell, out) || !out.corners(ideal)) {
       out.clear();
       return false;
     }
-    for (std::size_t i = 0; i < 4; ++i)
-      c[i] = lens_.distorted() ? lens_.distort(ideal[i]) : ideal[i];
+    double moved = 0;
+    for (std::size_t i = 0; i < 4; ++i) {
+      const cv::Point2d next = lens_.distorted() ? lens_.distort(ideal[i]) : ideal[i];
+      moved = std::max(moved, std::hypot(next.x - c[i].x, next.y - c[i].y));
+      c[i] = next;
+    }
+    if (pass > 0 && moved < kConvergedPx) break;
   }
   // A corner that moved by more than half a cell, beyond what the coarse corner may be
   // off by, was not this marker's corner.

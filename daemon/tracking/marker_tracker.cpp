@@ -43,6 +43,10 @@ constexpr double kBranchMemory = 0.9;
 constexpr double kBranchFollow = 0.3;
 // Frames between whole-frame searches while a rigid layout has markers out of sight.
 constexpr int kFullSearchEvery = 15;
+// While nothing is found on the reduced image, every this many frames the whole frame is
+// also searched at full size, for a marker too small to decode reduced: a frame without
+// a marker then costs what reacquisition costs, but for one in this many.
+constexpr int kFullSizeSearchEvery = 4;
 
 double rotation_angle_deg(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b) {
   const Eigen::Matrix3d d = a.topLeftCorner<3, 3>().transpose() * b.topLeftCorner<3, 3>();
@@ -145,6 +149,13 @@ MarkerTracker::MarkerTracker(const config::TrackingConfig& tracking,
   parameters_->cornerRefinementWinSize = std::max(1, options_.subpix_window_px);
   parameters_->cornerRefinementMaxIterations = options_.subpix_max_iterations;
   parameters_->cornerRefinementMinAccuracy = options_.subpix_min_accuracy_px;
+  // One adaptive threshold instead of ArUco's three (windows 3, 13 and 23), a higher
+  // contrast for it and no quads too small to decode: on cluttered photographs every pass
+  // finds hundreds of candidate contours, and tracing and simplifying them is most of the
+  // cost. See TrackerOptions for the values and how they were chosen; the window is set per
+  // detection, for the scale of the image it runs on.
+  parameters_->adaptiveThreshConstant = options_.threshold_contrast;
+  parameters_->minMarkerPerimeterRate = options_.min_perimeter_rate;
   if (!(options_.detect_scale > 0.0 && options_.detect_scale <= 1.0)) {
     throw Error("tracking: detect_scale " + std::to_string(options_.detect_scale) +
                 " must be greater than 0 and at most 1");
@@ -199,6 +210,10 @@ void MarkerTracker::reset() {
 
 void MarkerTracker::detect(const cv::Mat& gray, const cv::Rect& roi, double s) {
   const cv::Mat view = gray(roi);
+  const int window =
+      2 * std::max(1, static_cast<int>(std::lround(0.5 * options_.threshold_window_px * s))) + 1;
+  parameters_->adaptiveThreshWinSizeMin = window;
+  parameters_->adaptiveThreshWinSizeMax = window;
   if (s < 1.0) {
     cv::resize(view, reduced_, cv::Size(), s, s, cv::INTER_AREA);
     cv::aruco::detectMarkers(reduced_, dictionary_, corners_, ids_, parameters_, rejected_);
@@ -517,7 +532,8 @@ TrackResult MarkerTracker::track(const cv::Mat& gray, int64_t t_us) {
   if (options_.roi_search && !last_corners_.empty() && !due_full_search) {
     const cv::Rect window = search_window(gray);
     if (window.width >= 32 && window.height >= 32) {
-      detect(gray, window, options_.detect_scale);
+      // At the scale the markers were last found at: a small one was found at full size.
+      detect(gray, window, last_scale_);
       found = find_case_markers();
       if (found) solved = measure_and_solve(gray, t_us, result);
       // The window is the past's guess; when what it holds does not check out, the
@@ -530,16 +546,20 @@ TrackResult MarkerTracker::track(const cv::Mat& gray, int64_t t_us) {
   }
   if (!found) {
     frames_since_full_search_ = 0;
-    detect(gray, full, options_.detect_scale);
+    last_scale_ = options_.detect_scale;
+    detect(gray, full, last_scale_);
     found = find_case_markers();
     // A marker far away may be too small to decode in the reduced image; the whole frame
-    // at full size costs more, but only while nothing is tracked.
-    if (!found && options_.detect_scale < 1.0) {
-      detect(gray, full, 1.0);
+    // at full size costs several times more, so it is searched so now and then while
+    // nothing is tracked.
+    if (!found && options_.detect_scale < 1.0 && ++frames_lost_ % kFullSizeSearchEvery == 1) {
+      last_scale_ = 1.0;
+      detect(gray, full, last_scale_);
       found = find_case_markers();
     }
     if (found) solved = measure_and_solve(gray, t_us, result);
   }
+  if (found) frames_lost_ = 0;
   result.marker_ids = ids_;
   result.detect_us = monotonic_us() - t0 - result.pose_us;
   if (!found || !solved) {

@@ -103,6 +103,16 @@ struct TrackerOptions {
   // whole frame only when it is not there. marker_ids then lists the ids seen in the
   // window.
   bool roi_search = false;
+  // ArUco's candidate search, one adaptive threshold with a window of this many pixels of
+  // the full image (13 on a half-size image), cells darker than their surroundings by
+  // this many grey levels, and quads whose perimeter is at least this fraction of the
+  // image's larger side. Chosen on the independent frames (tests/tracking): they find the
+  // marker wherever ArUco's defaults (three windows, contrast 7, 0.03) do, in every
+  // condition tried (blur, noise σ 8, dim light, near, far, 640×480 and 1280×720), at a
+  // third to a quarter of the cost on cluttered backgrounds.
+  double threshold_window_px = 26;
+  double threshold_contrast = 15;
+  double min_perimeter_rate = 0.05;
   // Settle the planar ambiguity with the frames before this one when the motion model
   // says they show the same pose (false: every frame on its own, taking the pose that
   // fits best; for comparison in tests and benchmarks).
@@ -198,6 +208,8 @@ class MarkerTracker {
   // The previous frame's corners, for roi_search.
   std::vector<cv::Point2f> last_corners_;
   int frames_since_full_search_ = 0;
+  double last_scale_ = 1.0;  // the scale the markers were last found at
+  int frames_lost_ = 0;      // frames in a row in which nothing was found
   // Reused between frames so that the steady state does not allocate per frame.
   cv::Mat reduced_;
   std::vector<std::vector<cv::Point2f>> corners_;

@@ -289,5 +289,33 @@ TEST_F(Cli, UndecodableImageInAnImagesFolderNamesTheFile) {
   EXPECT_EQ(r.err.find("notes.txt"), std::string::npos) << r.err;
 }
 
+// A photograph of another size than the calibration's would give a confident pose at the
+// wrong distance (a 1280×960 frame with the 640×480 calibration: half the distance). It
+// is refused, by source and both sizes, and the next frame of the right size is tracked.
+TEST_F(Cli, AFrameOfAnotherSizeThanTheCalibrationsIsRefused) {
+  const fs::path images = dir_ / "frames";
+  fs::create_directories(images);
+  cv::Mat big(960, 1280, CV_8UC1, cv::Scalar(200));
+  ASSERT_TRUE(cv::imwrite((images / "000.png").string(), big));
+  cv::Mat right(480, 640, CV_8UC1, cv::Scalar(200));
+  ASSERT_TRUE(cv::imwrite((images / "001.png").string(), right));
+  const fs::path config = write("ostd.toml", test_config());
+  const ProcessResult r = run_ostd(
+      {"track", "--config", config.string(), "--input", "images:" + images.string(), "--json"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  std::istringstream lines(r.out);
+  std::string first, second;
+  ASSERT_TRUE(std::getline(lines, first));
+  ASSERT_TRUE(std::getline(lines, second));
+  const nlohmann::json refused = nlohmann::json::parse(first);
+  EXPECT_FALSE(refused["detected"].get<bool>());
+  const std::string why = refused["refused"].get<std::string>();
+  EXPECT_NE(why.find("images:" + images.string()), std::string::npos) << why;
+  EXPECT_NE(why.find("1280x960"), std::string::npos) << why;
+  EXPECT_NE(why.find("640x480"), std::string::npos) << why;
+  const nlohmann::json tracked = nlohmann::json::parse(second);
+  EXPECT_FALSE(tracked.contains("refused")) << second;
+}
+
 }  // namespace
 }  // namespace ostd::test

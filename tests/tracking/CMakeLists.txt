@@ -6,3 +6,12 @@ gtest_discover_tests(test_tracking TEST_PREFIX "tracking." DISCOVERY_TIMEOUT 30)
 add_executable(test_pose_filter test_pose_filter.cpp)
 target_link_libraries(test_pose_filter PRIVATE GTest::gtest_main ostd_tracking ostd_common)
 gtest_discover_tests(test_pose_filter TEST_PREFIX "tracking." DISCOVERY_TIMEOUT 30)
+
+add_executable(test_independent_frames test_independent_frames.cpp)
+target_link_libraries(test_independent_frames
+  PRIVATE GTest::gtest_main ostd_bench ostd_tracking ostd_common)
+gtest_discover_tests(test_independent_frames TEST_PREFIX "tracking." DISCOVERY_TIMEOUT 30)
+
+add_executable(test_pose_check test_pose_check.cpp)
+target_link_libraries(test_pose_check PRIVATE GTest::gtest_main ostd_bench ostd_tracking ostd_common)
+gtest_discover_tests(test_pose_check TEST_PREFIX "tracking." DISCOVERY_TIMEOUT 30)
