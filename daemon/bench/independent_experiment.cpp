@@ -46,10 +46,12 @@ class OpenCvBestFit {
            camera.intrinsics.fy, camera.intrinsics.cy, 0, 0, 1),
         distortion_(camera.distortion.k1, camera.distortion.k2, camera.distortion.p1,
                     camera.distortion.p2, camera.distortion.k3),
-        id_(marker.id) {
+        id_(marker.id),
+        object_{{-marker.side_mm / 2, marker.side_mm / 2, 0},
+                {marker.side_mm / 2, marker.side_mm / 2, 0},
+                {marker.side_mm / 2, -marker.side_mm / 2, 0},
+                {-marker.side_mm / 2, -marker.side_mm / 2, 0}} {
     parameters_->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
-    const double h = marker.side_mm / 2;
-    object_ = {{-h, h, 0}, {h, h, 0}, {h, -h, 0}, {-h, -h, 0}};
   }
   bool track(const cv::Mat& gray, Eigen::Matrix4d& T) {
     cv::aruco::detectMarkers(gray, dictionary_, corners_, ids_, parameters_);

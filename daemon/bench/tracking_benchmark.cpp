@@ -371,7 +371,7 @@ std::vector<ClutterResult> run_clutter_benchmark(const TrackingBenchmarkOptions&
         const cv::Mat& background =
             backgrounds[static_cast<std::size_t>(n + 1) % backgrounds.size()];
         renderer.render(random_marker_pose(rng, renderer, PoseRange{}), background, imaging,
-                        static_cast<uint64_t>(n + 1), gray);
+                        static_cast<uint64_t>(static_cast<int64_t>(n) + 1), gray);
         const bool timing = n >= 0;
         // The marker gone for a few frames: the photograph alone.
         for (int k = 0; k < 4; ++k) timed(background, timing ? &no_marker : nullptr);
