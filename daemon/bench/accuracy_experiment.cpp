@@ -14,16 +14,11 @@
 
 #include "daemon/capture/sim_source.hpp"
 #include "daemon/common/error.hpp"
+#include "daemon/model/transform.hpp"
 
 namespace ostd::bench {
 namespace {
 
-constexpr double kRadToDeg = 180.0 / std::numbers::pi;
-
-double rotation_error_deg(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b) {
-  const Eigen::Matrix3d d = a.topLeftCorner<3, 3>().transpose() * b.topLeftCorner<3, 3>();
-  return Eigen::AngleAxisd(d).angle() * kRadToDeg;
-}
 
 Eigen::Vector3d apply(const Eigen::Matrix4d& T, const Eigen::Vector3d& p) {
   return T.topLeftCorner<3, 3>() * p + T.topRightCorner<3, 1>();
@@ -109,7 +104,7 @@ ConditionResult run_condition(const ExperimentOptions& o, const CameraSetup& cam
           t.T_cam_marker.topRightCorner<3, 1>() - truth.topRightCorner<3, 1>();
       lateral.push_back(std::hypot(dt.x(), dt.y()));
       depth.push_back(std::abs(dt.z()));
-      rotation.push_back(rotation_error_deg(t.T_cam_marker, truth));
+      rotation.push_back(model::rotation_angle_deg(t.T_cam_marker, truth));
 
       const Eigen::Vector2d centre = sim.camera().project(truth.topRightCorner<3, 1>());
       std::array<double, 8>& sum = corner_sum[step];

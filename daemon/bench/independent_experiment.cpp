@@ -12,6 +12,7 @@
 
 #include "daemon/bench/accuracy_experiment.hpp"
 #include "daemon/bench/sim_frames.hpp"
+#include "daemon/model/transform.hpp"
 
 namespace ostd::bench {
 namespace {
@@ -27,8 +28,7 @@ Errors errors_of(const Eigen::Matrix4d& T, const Eigen::Matrix4d& truth) {
   const Eigen::Vector3d d = T.topRightCorner<3, 1>() - truth.topRightCorner<3, 1>();
   e.lateral_mm = std::hypot(d.x(), d.y());
   e.depth_mm = std::abs(d.z());
-  const Eigen::Matrix3d r = T.topLeftCorner<3, 3>().transpose() * truth.topLeftCorner<3, 3>();
-  e.rotation_deg = Eigen::AngleAxisd(r).angle() * kRadToDeg;
+  e.rotation_deg = model::rotation_angle_deg(T, truth);
   const double c = std::clamp(T.block<3, 1>(0, 2).dot(truth.block<3, 1>(0, 2)), -1.0, 1.0);
   e.normal_deg = std::acos(c) * kRadToDeg;
   return e;

@@ -22,6 +22,7 @@
 #include "daemon/bench/warped_marker_frames.hpp"
 #include "daemon/capture/sim_source.hpp"
 #include "daemon/common/error.hpp"
+#include "daemon/model/transform.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
 #include "daemon/tracking/pose_filter.hpp"
 
@@ -188,8 +189,7 @@ struct Collector {
     const Eigen::Vector3d d = s.T.topRightCorner<3, 1>() - truth.topRightCorner<3, 1>();
     lateral.push_back(std::hypot(d.x(), d.y()));
     depth.push_back(std::abs(d.z()));
-    const Eigen::Matrix3d r = s.T.topLeftCorner<3, 3>().transpose() * truth.topLeftCorner<3, 3>();
-    rotation.push_back(Eigen::AngleAxisd(r).angle() * 180.0 / std::numbers::pi);
+    rotation.push_back(model::rotation_angle_deg(s.T, truth));
   }
   PipelineResult finish() {
     result.convert = stage_stats(convert);

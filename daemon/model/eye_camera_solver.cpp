@@ -19,14 +19,6 @@ namespace {
 // 1.4826 × MAD estimates the standard deviation of Gaussian samples.
 constexpr double kMadToSigma = 1.4826;
 
-double rotation_angle_deg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
-  // The angle of a bᵀ from its quaternion is accurate near 0, where acos of the trace
-  // loses half the digits.
-  const Eigen::Quaterniond q(a * b.transpose());
-  const double angle = 2.0 * std::atan2(q.vec().norm(), std::abs(q.w()));
-  return angle * 180.0 / std::numbers::pi;
-}
-
 // Deviations above max(median + outlier_sigmas·σ, floor) are outliers, where σ is the
 // robust scale of the deviations. Deviations are magnitudes (≥ 0), so only the upper side
 // is tested.

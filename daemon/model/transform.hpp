@@ -7,7 +7,10 @@
 // Lengths are millimetres, angles radians.
 #include <cmath>
 
+#include <numbers>
+
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <Eigen/LU>
 
 namespace ostd::model {
@@ -25,6 +28,18 @@ inline Eigen::Matrix4d make_rigid(const Eigen::Matrix3d& R, const Eigen::Vector3
 inline Eigen::Matrix4d invert_rigid(const Eigen::Matrix4d& T) {
   const Eigen::Matrix3d Rt = T.topLeftCorner<3, 3>().transpose();
   return make_rigid(Rt, -Rt * T.topRightCorner<3, 1>());
+}
+
+// The angle of the rotation that takes b to a, degrees: from its quaternion, which is
+// accurate near 0, where acos of the trace loses half the digits.
+inline double rotation_angle_deg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
+  const Eigen::Quaterniond q(a * b.transpose());
+  return 2.0 * std::atan2(q.vec().norm(), std::abs(q.w())) * 180.0 / std::numbers::pi;
+}
+// The same for the rotation blocks of two rigid transforms.
+inline double rotation_angle_deg(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b) {
+  return rotation_angle_deg(Eigen::Matrix3d(a.topLeftCorner<3, 3>()),
+                            Eigen::Matrix3d(b.topLeftCorner<3, 3>()));
 }
 
 // p_a = T_a_b p_b for a 3-D point (not a direction).

@@ -14,6 +14,7 @@
 #include "daemon/common/aruco_dictionary.hpp"
 #include "daemon/common/clock.hpp"
 #include "daemon/common/error.hpp"
+#include "daemon/model/transform.hpp"
 
 namespace ostd::tracking {
 namespace {
@@ -47,12 +48,6 @@ constexpr int kFullSearchEvery = 15;
 // also searched at full size, for a marker too small to decode reduced: a frame without
 // a marker then costs what reacquisition costs, but for one in this many.
 constexpr int kFullSizeSearchEvery = 4;
-
-double rotation_angle_deg(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b) {
-  const Eigen::Matrix3d d = a.topLeftCorner<3, 3>().transpose() * b.topLeftCorner<3, 3>();
-  const double c = std::clamp((d.trace() - 1.0) / 2.0, -1.0, 1.0);
-  return std::acos(c) * 180.0 / std::numbers::pi;
-}
 
 Eigen::Matrix4d to_transform(const cv::Mat& rvec, const cv::Mat& tvec) {
   cv::Matx33d rotation;
@@ -398,7 +393,7 @@ bool MarkerTracker::solve(int64_t t_us, TrackResult& result) {
 
   std::size_t chosen = 0;
   const bool two_branches =
-      count == 2 && rotation_angle_deg(candidates[0], candidates[1]) > kAmbiguityAngleDeg;
+      count == 2 && model::rotation_angle_deg(candidates[0], candidates[1]) > kAmbiguityAngleDeg;
   if (two_branches) {
     chosen = choose_branch(candidates, fits, continued, result);
     result.other_chi2 = fits[1 - chosen].chi2;

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <numbers>
 
-#include <Eigen/Geometry>
+#include "daemon/model/transform.hpp"
 
 namespace ostd::tracking {
 namespace {
@@ -53,10 +53,8 @@ bool MotionModel::pose_continues(const Eigen::Matrix4d& T_cam_case, int64_t now_
                           limits_.position_noise_fraction * before.norm() +
                           limits_.position_noise_mm;
   if ((after - before).norm() > max_move) return false;
-  const Eigen::Matrix3d d =
-      pose_.topLeftCorner<3, 3>().transpose() * T_cam_case.topLeftCorner<3, 3>();
-  const double angle = Eigen::AngleAxisd(d).angle();
-  return angle <= turn + limits_.rotation_noise_deg * kDegToRad;
+  return model::rotation_angle_deg(T_cam_case, pose_) * kDegToRad <=
+         turn + limits_.rotation_noise_deg * kDegToRad;
 }
 
 void MotionModel::accept(const Eigen::Matrix4d& T_cam_case, const ImageFootprint& footprint,
