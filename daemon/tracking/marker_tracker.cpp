@@ -534,7 +534,6 @@ TrackResult MarkerTracker::track(const cv::Mat& gray, int64_t t_us) {
       // The window is the past's guess; when what it holds does not check out, the
       // whole frame decides.
       if (found && !(solved && result.verified)) {
-        result.searched_again = true;
         found = solved = false;
       }
     }

@@ -63,9 +63,6 @@ struct TrackResult {
   // previous frames' evidence was used; false for the first frame and after a jump, a
   // gap or a loss, when the frame stood on its own. A pose filter should restart then.
   bool continued = false;
-  // The search window around the previous frame's markers found nothing that checked
-  // out, and the whole frame was searched.
-  bool searched_again = false;
   int64_t detect_us = 0;  // time in detection + corner refinement
   int64_t refine_us = 0;  // the corner refinement's part of detect_us
   int64_t pose_us = 0;    // time in solvePnP and the pose check
