@@ -16,6 +16,7 @@ DEPS := build-essential cmake ninja-build pkg-config \
         libeigen3-dev libopencv-dev libopencv-contrib-dev \
         libtomlplusplus-dev nlohmann-json3-dev libcli11-dev libassimp-dev libapriltag-dev \
         libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri \
+        libgdcm-dev python3-pydicom python3-numpy \
         libgtest-dev libgmock-dev libbenchmark-dev \
         clang-format clang-tidy cppcheck opencv-doc
 

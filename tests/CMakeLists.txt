@@ -12,5 +12,6 @@ add_subdirectory(config)
 add_subdirectory(capture)
 add_subdirectory(tracking)
 add_subdirectory(overlay)
+add_subdirectory(volume)
 add_subdirectory(e2e)
 add_subdirectory(bench)     # `make bench`: figures, never pass/fail
