@@ -16,7 +16,8 @@ DEPS := build-essential cmake ninja-build pkg-config \
         libeigen3-dev libopencv-dev libopencv-contrib-dev \
         libtomlplusplus-dev nlohmann-json3-dev libcli11-dev libassimp-dev libapriltag-dev \
         libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri \
-        libgdcm-dev python3-pydicom python3-numpy \
+        libgdcm-dev libniftiio-dev libznz-dev zlib1g-dev python3-pydicom python3-numpy \
+        python3-nibabel \
         libgtest-dev libgmock-dev libbenchmark-dev \
         clang-format clang-tidy cppcheck opencv-doc
 
