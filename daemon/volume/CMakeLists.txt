@@ -5,7 +5,7 @@ find_package(GDCM REQUIRED)
 find_path(NIFTI_INCLUDE_DIR nifti1_io.h PATH_SUFFIXES nifti REQUIRED)
 find_library(NIFTIIO_LIBRARY niftiio REQUIRED)
 find_library(ZNZ_LIBRARY znz REQUIRED)
-add_library(ostd_volume dicom_series.cpp nifti_volume.cpp)
+add_library(ostd_volume dicom_series.cpp nifti_volume.cpp registration.cpp volume_ops.cpp)
 target_include_directories(ostd_volume SYSTEM PRIVATE ${NIFTI_INCLUDE_DIR})
 target_link_libraries(ostd_volume
   PUBLIC Eigen3::Eigen
