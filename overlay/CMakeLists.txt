@@ -5,7 +5,9 @@
 # compiled into the library as string constants, so the binary needs no data files.
 set(OSTD_OVERLAY_SHADERS
   ${CMAKE_CURRENT_SOURCE_DIR}/shaders/mesh.vert.glsl
-  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/mesh.frag.glsl)
+  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/mesh.frag.glsl
+  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/volume.vert.glsl
+  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/volume.frag.glsl)
 set(OSTD_OVERLAY_SHADERS_CPP ${CMAKE_CURRENT_BINARY_DIR}/shaders_embedded.cpp)
 add_custom_command(
   OUTPUT ${OSTD_OVERLAY_SHADERS_CPP}
@@ -18,6 +20,8 @@ add_custom_command(
 add_library(ostd_overlay STATIC
   offscreen_display.cpp
   renderer.cpp
+  volume_renderer.cpp
+  gl_program.cpp
   mesh_loader.cpp
   ${OSTD_OVERLAY_SHADERS_CPP})
 target_link_libraries(ostd_overlay

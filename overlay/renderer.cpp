@@ -14,6 +14,7 @@
 #include <Eigen/Dense>
 
 #include "daemon/common/error.hpp"
+#include "overlay/gl_program.hpp"
 #include "overlay/shaders.hpp"
 
 namespace ostd::overlay {
@@ -28,51 +29,6 @@ constexpr double kMinNearMm = 1.0;
 constexpr double kDepthMarginMm = 5.0;
 // The near plane never comes closer than far / this, so 24 depth bits keep resolving.
 constexpr double kMaxDepthRatio = 10000.0;
-
-GLuint compile_shader(GLenum type, const char* source, const char* name) {
-  const GLuint shader = glCreateShader(type);
-  glShaderSource(shader, 1, &source, nullptr);
-  glCompileShader(shader);
-  GLint ok = GL_FALSE;
-  glGetShaderiv(shader, GL_COMPILE_STATUS, &ok);
-  if (ok != GL_TRUE) {
-    GLint length = 0;
-    glGetShaderiv(shader, GL_INFO_LOG_LENGTH, &length);
-    std::string log(static_cast<size_t>(std::max(length, 1)), '\0');
-    glGetShaderInfoLog(shader, length, nullptr, log.data());
-    glDeleteShader(shader);
-    throw Error(std::string("renderer: shader ") + name + " does not compile: " + log);
-  }
-  return shader;
-}
-
-GLuint link_program(const char* vertex_source, const char* fragment_source) {
-  const GLuint vertex = compile_shader(GL_VERTEX_SHADER, vertex_source, "mesh.vert.glsl");
-  GLuint fragment = 0;
-  try {
-    fragment = compile_shader(GL_FRAGMENT_SHADER, fragment_source, "mesh.frag.glsl");
-  } catch (...) {
-    glDeleteShader(vertex);
-    throw;
-  }
-  const GLuint program = glCreateProgram();
-  glAttachShader(program, vertex);
-  glAttachShader(program, fragment);
-  glLinkProgram(program);
-  glDeleteShader(vertex);
-  glDeleteShader(fragment);
-  GLint ok = GL_FALSE;
-  glGetProgramiv(program, GL_LINK_STATUS, &ok);
-  if (ok != GL_TRUE) {
-    GLint length = 0;
-    glGetProgramiv(program, GL_INFO_LOG_LENGTH, &length);
-    std::string log(static_cast<size_t>(std::max(length, 1)), '\0');
-    glGetProgramInfoLog(program, length, nullptr, log.data());
-    glDeleteProgram(program);
-    throw Error("renderer: mesh shaders do not link: " + log);
-  }
-  return program;
-}
 
 // The eye (camera centre) of P in marker millimetres, homogeneous: P's null vector.
 Eigen::Vector4d eye_of(const Eigen::Matrix<double, 3, 4>& P) {
@@ -155,12 +111,19 @@ struct Renderer::Impl {
   GLint u_eye_marker = -1;
   std::vector<GpuObject> objects;
   std::vector<Ordered> order;  // reused every frame, so drawing does not allocate
+  // The scan, and the depth of the opaque meshes its rays stop at: a framebuffer of the
+  // display's size with a depth texture, drawn before the meshes are.
+  std::unique_ptr<VolumeRenderer> volume;
+  GLuint depth_framebuffer = 0;
+  GLuint depth_texture = 0;
 
   void upload(const SceneObject& object);
   void draw_object(const GpuObject& object, const Eigen::Matrix4d& clip_from_marker,
                    float brightness) const;
   void draw_case(const Eigen::Matrix<double, 3, 4>& P, float brightness);
   void draw_indicator(TrackingState state, float brightness) const;
+  void create_depth_target();
+  void draw_opaque_depth(const Eigen::Matrix4d& clip_from_marker);
   void release() noexcept;
 };
 
@@ -252,15 +215,61 @@ void Renderer::Impl::release() noexcept {
     glDeleteVertexArrays(1, &object.vertex_array);
   }
   objects.clear();
+  volume.reset();
+  glDeleteTextures(1, &depth_texture);
+  glDeleteFramebuffers(1, &depth_framebuffer);
+  depth_texture = depth_framebuffer = 0;
   if (program != 0) glDeleteProgram(program);
   program = 0;
 }
 
-Renderer::Renderer(Display& display, const std::vector<SceneObject>& objects)
+void Renderer::Impl::create_depth_target() {
+  glGenTextures(1, &depth_texture);
+  glBindTexture(GL_TEXTURE_2D, depth_texture);
+  glTexImage2D(GL_TEXTURE_2D, 0, GL_DEPTH_COMPONENT24, display.width(), display.height(), 0,
+               GL_DEPTH_COMPONENT, GL_UNSIGNED_INT, nullptr);
+  // Read exactly, texel by texel: the rays compare depths, they do not blend them.
+  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+  GLint presented = 0;
+  glGetIntegerv(GL_FRAMEBUFFER_BINDING, &presented);
+  glGenFramebuffers(1, &depth_framebuffer);
+  glBindFramebuffer(GL_FRAMEBUFFER, depth_framebuffer);
+  glFramebufferTexture2D(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_TEXTURE_2D, depth_texture, 0);
+  const GLenum none = GL_NONE;
+  glDrawBuffers(1, &none);
+  const GLenum status = glCheckFramebufferStatus(GL_FRAMEBUFFER);
+  glBindFramebuffer(GL_FRAMEBUFFER, static_cast<GLuint>(presented));
+  if (status != GL_FRAMEBUFFER_COMPLETE) {
+    throw Error("renderer: the depth target for the volume is incomplete (" +
+                std::to_string(status) + ")");
+  }
+}
+
+void Renderer::Impl::draw_opaque_depth(const Eigen::Matrix4d& clip_from_marker) {
+  GLint presented = 0;
+  glGetIntegerv(GL_FRAMEBUFFER_BINDING, &presented);
+  glBindFramebuffer(GL_FRAMEBUFFER, depth_framebuffer);
+  glDepthMask(GL_TRUE);
+  glClearDepthf(1.0f);
+  glClear(GL_DEPTH_BUFFER_BIT);
+  glEnable(GL_DEPTH_TEST);
+  glDepthFunc(GL_LESS);
+  glDisable(GL_BLEND);
+  for (const auto& [object, depth] : order) {
+    if (object->rgba.w() >= 1.0f) draw_object(*object, clip_from_marker, 1.0f);
+  }
+  glBindFramebuffer(GL_FRAMEBUFFER, static_cast<GLuint>(presented));
+}
+
+Renderer::Renderer(Display& display, const std::vector<SceneObject>& objects,
+                   const std::optional<SceneVolume>& volume)
     : impl_(std::make_unique<Impl>(display)) {
   display.make_current();
   try {
-    impl_->program = link_program(shaders::kMeshVert, shaders::kMeshFrag);
+    impl_->program = link_program(shaders::kMeshVert, shaders::kMeshFrag, "mesh");
     const GLuint program = impl_->program;
     impl_->u_clip_from_object = glGetUniformLocation(program, "u_clip_from_object");
     impl_->u_marker_from_object = glGetUniformLocation(program, "u_marker_from_object");
@@ -272,6 +281,10 @@ Renderer::Renderer(Display& display, const std::vector<SceneObject>& objects)
     impl_->u_ambient = glGetUniformLocation(program, "u_ambient");
     impl_->u_eye_marker = glGetUniformLocation(program, "u_eye_marker");
     for (const auto& object : objects) impl_->upload(object);
+    if (volume) {
+      impl_->volume = std::make_unique<VolumeRenderer>(volume->image, volume->options);
+      impl_->create_depth_target();
+    }
   } catch (...) {
     impl_->release();
     throw;
@@ -299,7 +312,7 @@ void Renderer::draw(const DrawParams& params) {
   const auto brightness = static_cast<float>(std::clamp(params.brightness, 0.0, 1.0));
   // With kLost nothing of the case is drawn, so a stale overlay never sits on the jaw in
   // the wrong place.
-  if (params.state != TrackingState::kLost && !impl_->objects.empty()) {
+  if (params.state != TrackingState::kLost && (!impl_->objects.empty() || impl_->volume)) {
     const float case_brightness = params.state == TrackingState::kLowConfidence
                                       ? brightness * static_cast<float>(kLowConfidenceIntensity)
                                       : brightness;
@@ -330,6 +343,13 @@ void Renderer::Impl::draw_case(const Eigen::Matrix<double, 3, 4>& P, float brigh
     far_mm = std::max(far_mm, depth + radius);
     order.push_back({&object, depth});
   }
+  if (volume) {
+    for (const Eigen::Vector3d& corner : volume->corners()) {
+      const double depth = P.row(2).dot(corner.homogeneous()) / depth_scale;
+      near_mm = std::min(near_mm, depth);
+      far_mm = std::max(far_mm, depth);
+    }
+  }
   far_mm += kDepthMarginMm;
   if (far_mm <= kMinNearMm) return;  // everything is behind the eye
   near_mm = std::max({near_mm - kDepthMarginMm, kMinNearMm, far_mm / kMaxDepthRatio});
@@ -347,15 +367,27 @@ void Renderer::Impl::draw_case(const Eigen::Matrix<double, 3, 4>& P, float brigh
   });
 
   glUseProgram(program);
-  const Eigen::Vector4f eye = eye_of(P).cast<float>();
+  const Eigen::Vector4d eye_marker = eye_of(P);
+  const Eigen::Vector4f eye = eye_marker.cast<float>();
   glUniform4fv(u_eye_marker, 1, eye.data());
   glUniform1f(u_ambient, kAmbient);
   // No face culling: the y-flip in the clip matrix reverses every triangle's winding, and
   // case meshes come from CAD exports of either winding.
   glDisable(GL_CULL_FACE);
+  if (volume) draw_opaque_depth(clip_from_marker);
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LESS);
+  bool volume_drawn = false;
   for (const auto& [object, depth] : order) {
+    // The scan between the opaque surfaces and the translucent ones: its rays stop at the
+    // opaque ones, and the translucent jaw and guide are seen over it.
+    if (volume && !volume_drawn && object->rgba.w() < 1.0f) {
+      volume->draw(clip_from_marker, eye_marker, depth_texture, display.width(), display.height(),
+                   brightness);
+      volume_drawn = true;
+      glUseProgram(program);
+      glEnable(GL_DEPTH_TEST);
+    }
     if (object->rgba.w() >= 1.0f) {
       glDisable(GL_BLEND);
       glDepthMask(GL_TRUE);
@@ -368,9 +400,25 @@ void Renderer::Impl::draw_case(const Eigen::Matrix<double, 3, 4>& P, float brigh
     }
     draw_object(*object, clip_from_marker, brightness);
   }
+  if (volume && !volume_drawn) {
+    volume->draw(clip_from_marker, eye_marker, depth_texture, display.width(), display.height(),
+                 brightness);
+  }
   glDepthMask(GL_TRUE);
   glDisable(GL_BLEND);
   glBindVertexArray(0);
+}
+
+bool Renderer::has_volume() const {
+  return impl_->volume != nullptr;
+}
+
+void Renderer::set_volume_step(float step_voxels) {
+  if (impl_->volume) impl_->volume->set_step_voxels(step_voxels);
+}
+
+float Renderer::volume_step() const {
+  return impl_->volume ? impl_->volume->step_voxels() : 0.0f;
 }
 
 void Renderer::Impl::draw_indicator(TrackingState state, float brightness) const {

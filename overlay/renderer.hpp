@@ -5,6 +5,7 @@
 // it was made: K_c M' from the paper's Eq. 11, or a SPAAM projection.
 #include <array>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -12,6 +13,7 @@
 
 #include "overlay/display.hpp"
 #include "overlay/mesh.hpp"
+#include "overlay/volume_renderer.hpp"
 
 namespace ostd::overlay {
 
@@ -21,6 +23,12 @@ struct SceneObject {
   Eigen::Vector4f rgba{1, 1, 1, 1};
   bool lit = true;  // false: drawn in its flat colour, exactly (for tests and labels)
   Eigen::Matrix4d T_marker_object = Eigen::Matrix4d::Identity();
+};
+
+// A scan drawn with the objects: the grid placed in the case frame and how to draw it.
+struct SceneVolume {
+  VolumeImage image;
+  VolumeRenderOptions options;
 };
 
 // How far the frame's pose can be trusted, and so what the trainee sees. The two states
@@ -70,14 +78,20 @@ struct DrawParams {
 
 class Renderer {
  public:
-  // Uploads the objects' meshes; `display` must outlive the renderer.
-  Renderer(Display& display, const std::vector<SceneObject>& objects);
+  // Uploads the objects' meshes and the volume; `display` must outlive the renderer.
+  Renderer(Display& display, const std::vector<SceneObject>& objects,
+           const std::optional<SceneVolume>& volume = std::nullopt);
   ~Renderer();
   Renderer(const Renderer&) = delete;
   Renderer& operator=(const Renderer&) = delete;
 
   // Clears to black (black is transparent on an optical see-through display) and draws.
   void draw(const DrawParams& params);
+
+  // The volume's ray step in voxels (see VolumeRenderOptions); nothing without a volume.
+  bool has_volume() const;
+  void set_volume_step(float step_voxels);
+  float volume_step() const;
 
  private:
   struct Impl;

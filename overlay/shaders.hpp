@@ -6,5 +6,7 @@ namespace ostd::overlay::shaders {
 
 extern const char* const kMeshVert;
 extern const char* const kMeshFrag;
+extern const char* const kVolumeVert;
+extern const char* const kVolumeFrag;
 
 }  // namespace ostd::overlay::shaders

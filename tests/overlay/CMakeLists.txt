@@ -5,7 +5,8 @@ add_executable(test_overlay
   test_mesh_loader.cpp
   test_projection.cpp
   test_render.cpp
-  test_example_case.cpp)
+  test_example_case.cpp
+  test_volume_render.cpp)
 target_link_libraries(test_overlay PRIVATE ostd_overlay tomlplusplus::tomlplusplus GTest::gtest_main)
 target_compile_definitions(test_overlay PRIVATE
   OSTD_SOURCE_DIR="${OSTD_SOURCE_DIR}"
