@@ -70,8 +70,9 @@ TransferFunction transfer_preset(const std::string& name) {
     // Inside a jaw model the canal is soft tissue (0–100 HU) in bone: the bone is almost
     // clear so the canal, yellow as in the paper's Fig. 9, shows through it. Air around
     // the model (−1000 HU) is clear too.
+    tf.max_gradient_per_mm = 800;
     tf.points = {point(-400, 1.0f, 0.85f, 0.1f, 0.0f), point(-100, 1.0f, 0.85f, 0.1f, 0.0f),
-                 point(-20, 1.0f, 0.85f, 0.1f, 0.5f),  point(120, 1.0f, 0.85f, 0.1f, 0.5f),
+                 point(-20, 1.0f, 0.85f, 0.1f, 0.9f),  point(120, 1.0f, 0.85f, 0.1f, 0.9f),
                  point(220, 0.9f, 0.85f, 0.8f, 0.0f),  point(600, 0.9f, 0.85f, 0.8f, 0.01f),
                  point(1500, 1.0f, 0.95f, 0.9f, 0.04f)};
   } else {
@@ -95,7 +96,7 @@ struct VolumeRenderer::Impl {
   struct Uniforms {
     GLint clip_from_marker, texture_from_marker, normal_marker_from_texture, eye, transfer_range,
         step, opacity_step, texel, shading, ambient, brightness, clip_plane, max_steps, viewport,
-        volume, transfer, depth;
+        volume, transfer, depth, max_gradient;
   } u{};
 
   void release() noexcept {
@@ -192,7 +193,8 @@ VolumeRenderer::VolumeRenderer(const VolumeImage& v, const VolumeRenderOptions& 
            glGetUniformLocation(p, "u_viewport"),
            glGetUniformLocation(p, "u_volume"),
            glGetUniformLocation(p, "u_transfer"),
-           glGetUniformLocation(p, "u_depth")};
+           glGetUniformLocation(p, "u_depth"),
+           glGetUniformLocation(p, "u_max_gradient")};
 
     glGenTextures(1, &m.volume_texture);
     glBindTexture(GL_TEXTURE_3D, m.volume_texture);
@@ -282,6 +284,7 @@ void VolumeRenderer::draw(const Eigen::Matrix4d& clip_from_marker,
   glUniform1f(m.u.opacity_step, kOpacityStepMm);
   glUniform3fv(m.u.texel, 1, m.texel.data());
   glUniform1i(m.u.shading, m.options.shading ? 1 : 0);
+  glUniform1f(m.u.max_gradient, m.options.transfer.max_gradient_per_mm);
   glUniform1f(m.u.ambient, kAmbient);
   glUniform1f(m.u.brightness, brightness);
   glUniform4fv(m.u.clip_plane, 1, plane.data());

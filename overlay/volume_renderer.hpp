@@ -31,11 +31,16 @@ struct TransferFunction {
     std::array<float, 4> rgba;
   };
   std::vector<Point> points;
+  // Boundaries: samples where the value changes faster than this, per millimetre, get no
+  // opacity (0: none are suppressed). Between air and bone every value in between occurs
+  // in the blur of the edge; a band of soft tissue (the canal) would light up all along the
+  // bone's surface without this. The canal's inside is flat; its edges fade.
+  float max_gradient_per_mm = 0;
 };
 // The presets, over Hounsfield units: "bone" (cortical and cancellous bone, ivory),
 // "soft-tissue" (soft tissue faint, bone behind it), "canal" (the bone nearly clear, the
 // soft tissue inside it — the nerve canal of a jaw — in yellow). Throws ostd::Error listing
-// them for another name.
+// them for another name. "canal" suppresses boundaries steeper than 800 HU/mm.
 TransferFunction transfer_preset(const std::string& name);
 
 struct VolumeRenderOptions {

@@ -26,6 +26,7 @@ uniform float u_ambient;
 uniform float u_brightness;
 uniform vec4 u_clip_plane;         // marker mm: samples with dot(xyz, p) + w > 0 are cut away
 uniform int u_max_steps;
+uniform float u_max_gradient;      // per mm; samples on steeper boundaries get no opacity; 0: off
 
 out vec4 o_color;
 
@@ -82,15 +83,19 @@ void main() {
     if (tf.a < 0.002) continue;
     float a = 1.0 - pow(1.0 - tf.a, exponent);
     vec3 rgb = tf.rgb;
-    if (u_shading) {
+    if (u_shading || u_max_gradient > 0.0) {
       vec3 g = vec3(hu_at(tc + vec3(u_texel.x, 0, 0)) - hu_at(tc - vec3(u_texel.x, 0, 0)),
                     hu_at(tc + vec3(0, u_texel.y, 0)) - hu_at(tc - vec3(0, u_texel.y, 0)),
                     hu_at(tc + vec3(0, 0, u_texel.z)) - hu_at(tc - vec3(0, 0, u_texel.z)));
-      // Per unit of texture coordinate along each axis, then into the marker frame.
+      // Per unit of texture coordinate along each axis, then into the marker frame: the
+      // gradient in value per millimetre.
       vec3 n = u_normal_marker_from_texture * (g / (2.0 * u_texel));
       float len = length(n);
-      float lambert = len > 1.0e-6 ? abs(dot(n / len, dir)) : 1.0;
-      rgb *= u_ambient + (1.0 - u_ambient) * lambert;
+      if (u_max_gradient > 0.0) a *= 1.0 - smoothstep(0.5 * u_max_gradient, u_max_gradient, len);
+      if (u_shading) {
+        float lambert = len > 1.0e-6 ? abs(dot(n / len, dir)) : 1.0;
+        rgb *= u_ambient + (1.0 - u_ambient) * lambert;
+      }
     }
     color += (1.0 - alpha) * a * rgb;
     alpha += (1.0 - alpha) * a;

@@ -51,6 +51,7 @@ void write_ct_slice(const std::filesystem::path& file, const CtSlice& s) {
   put(0x0008, 0x0016, "1.2.840.10008.5.1.4.1.1.2", '\0');  // CT Image Storage
   put(0x0008, 0x0018, s.sop_uid.empty() ? new_uid() : s.sop_uid, '\0');
   put(0x0008, 0x0060, "CT");
+  put(0x0028, 0x0004, "MONOCHROME2");
   put(0x0008, 0x103e, s.description);
   put(0x0020, 0x000d, "1.2.826.0.1.3680043.10.1077.1", '\0');  // one study for every test
   put(0x0020, 0x000e, s.series_uid, '\0');
