@@ -7,7 +7,9 @@ set(OSTD_OVERLAY_SHADERS
   ${CMAKE_CURRENT_SOURCE_DIR}/shaders/mesh.vert.glsl
   ${CMAKE_CURRENT_SOURCE_DIR}/shaders/mesh.frag.glsl
   ${CMAKE_CURRENT_SOURCE_DIR}/shaders/volume.vert.glsl
-  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/volume.frag.glsl)
+  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/volume.frag.glsl
+  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/composite.vert.glsl
+  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/composite.frag.glsl)
 set(OSTD_OVERLAY_SHADERS_CPP ${CMAKE_CURRENT_BINARY_DIR}/shaders_embedded.cpp)
 add_custom_command(
   OUTPUT ${OSTD_OVERLAY_SHADERS_CPP}

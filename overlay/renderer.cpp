@@ -409,16 +409,8 @@ void Renderer::Impl::draw_case(const Eigen::Matrix<double, 3, 4>& P, float brigh
   glBindVertexArray(0);
 }
 
-bool Renderer::has_volume() const {
-  return impl_->volume != nullptr;
-}
-
-void Renderer::set_volume_step(float step_voxels) {
-  if (impl_->volume) impl_->volume->set_step_voxels(step_voxels);
-}
-
-float Renderer::volume_step() const {
-  return impl_->volume ? impl_->volume->step_voxels() : 0.0f;
+VolumeRenderer* Renderer::volume() {
+  return impl_->volume.get();
 }
 
 void Renderer::Impl::draw_indicator(TrackingState state, float brightness) const {

@@ -88,10 +88,8 @@ class Renderer {
   // Clears to black (black is transparent on an optical see-through display) and draws.
   void draw(const DrawParams& params);
 
-  // The volume's ray step in voxels (see VolumeRenderOptions); nothing without a volume.
-  bool has_volume() const;
-  void set_volume_step(float step_voxels);
-  float volume_step() const;
+  // The volume's renderer, to change its quality (step, resolution); null without one.
+  VolumeRenderer* volume();
 
  private:
   struct Impl;

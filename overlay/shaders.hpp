@@ -8,5 +8,7 @@ extern const char* const kMeshVert;
 extern const char* const kMeshFrag;
 extern const char* const kVolumeVert;
 extern const char* const kVolumeFrag;
+extern const char* const kCompositeVert;
+extern const char* const kCompositeFrag;
 
 }  // namespace ostd::overlay::shaders

@@ -20,6 +20,10 @@ constexpr int kTransferEntries = 256;
 constexpr float kAmbient = 0.35f;
 // The transfer function's opacity is per this length of ray.
 constexpr float kOpacityStepMm = 1.0f;
+// Empty space is skipped in blocks of this many voxels a side.
+constexpr int kBlock = 8;
+// A transfer function entry below this opacity shows nothing.
+constexpr uint8_t kVisibleAlpha = 1;
 
 TransferFunction::Point point(float value, float r, float g, float b, float a) {
   return {value, {r, g, b, a}};
@@ -85,6 +89,16 @@ TransferFunction transfer_preset(const std::string& name) {
 struct VolumeRenderer::Impl {
   GLuint program = 0;
   GLuint volume_texture = 0;
+  // The reduced-resolution picture and what lays it over the display.
+  GLuint composite_program = 0;
+  GLuint picture_framebuffer = 0, picture_texture = 0, empty_vertex_array = 0;
+  int picture_width = 0, picture_height = 0;
+  GLint u_picture = -1;
+  GLuint block_texture = 0;
+  Eigen::Vector3f blocks_per_unit = Eigen::Vector3f::Ones(), block_lookup = Eigen::Vector3f::Ones();
+  float visible_from = -1e30f;
+  bool empty = false;  // the transfer function shows nothing of this volume
+  Eigen::Vector3f box_lo = Eigen::Vector3f::Zero(), box_hi = Eigen::Vector3f::Ones();
   GLuint transfer_texture = 0;
   GLuint vertex_array = 0, vertex_buffer = 0, index_buffer = 0;
   VolumeRenderOptions options;
@@ -96,7 +110,8 @@ struct VolumeRenderer::Impl {
   struct Uniforms {
     GLint clip_from_marker, texture_from_marker, normal_marker_from_texture, eye, transfer_range,
         step, opacity_step, texel, shading, ambient, brightness, clip_plane, max_steps, viewport,
-        volume, transfer, depth, max_gradient;
+        volume, transfer, depth, max_gradient, blocks, blocks_per_unit, block_lookup, visible_from,
+        box_lo, box_hi;
   } u{};
 
   void release() noexcept {
@@ -105,6 +120,12 @@ struct VolumeRenderer::Impl {
     glDeleteVertexArrays(1, &vertex_array);
     glDeleteTextures(1, &transfer_texture);
     glDeleteTextures(1, &volume_texture);
+    glDeleteTextures(1, &picture_texture);
+    glDeleteFramebuffers(1, &picture_framebuffer);
+    glDeleteVertexArrays(1, &empty_vertex_array);
+    if (composite_program != 0) glDeleteProgram(composite_program);
+    composite_program = 0;
+    glDeleteTextures(1, &block_texture);
     if (program != 0) glDeleteProgram(program);
     program = 0;
   }
@@ -145,15 +166,9 @@ VolumeRenderer::VolumeRenderer(const VolumeImage& v, const VolumeRenderOptions& 
   }
   m.texture_from_marker = texture_from_voxel * v.T_marker_voxel.inverse();
   m.texel = (1.0 / n.array()).matrix().cast<float>();
-  for (int c = 0; c < 8; ++c) {
-    const Eigen::Vector4d ijk((c & 1) ? n.x() - 0.5 : -0.5, (c & 2) ? n.y() - 0.5 : -0.5,
-                              (c & 4) ? n.z() - 0.5 : -0.5, 1.0);
-    m.corners[static_cast<std::size_t>(c)] = (v.T_marker_voxel * ijk).head<3>();
-  }
   m.finest_mm = std::min({v.T_marker_voxel.block<3, 1>(0, 0).norm(),
                           v.T_marker_voxel.block<3, 1>(0, 1).norm(),
                           v.T_marker_voxel.block<3, 1>(0, 2).norm()});
-  m.diagonal_mm = (m.corners[7] - m.corners[0]).norm();
   for (float x : v.values) {
     if (!std::isfinite(x)) throw Error("volume: holds values that are not numbers");
   }
@@ -174,8 +189,85 @@ VolumeRenderer::VolumeRenderer(const VolumeImage& v, const VolumeRenderOptions& 
     throw Error("volume: transfer function \"" + options.transfer.name +
                 "\" must span a range of values");
   }
+  const std::vector<uint8_t> table = tabulate(stretched, m.transfer_lo, m.transfer_hi);
+  // The smallest value the transfer function shows anything of: one entry below the first
+  // visible one, since entries are interpolated. Everything when the first is visible (it
+  // holds for every value below the range too).
+  for (int e = 0; e < kTransferEntries; ++e) {
+    if (table[static_cast<std::size_t>(4 * e + 3)] >= kVisibleAlpha) {
+      m.visible_from = e == 0
+                           ? -1e30f
+                           : m.transfer_lo + (m.transfer_hi - m.transfer_lo) *
+                                                 static_cast<float>(e - 1) / (kTransferEntries - 1);
+      break;
+    }
+    m.visible_from = 1e30f;  // nothing visible at all
+  }
+  // The largest value of each block, over the block and one voxel around it (linear
+  // filtering reaches that far), for skipping empty space.
+  const int bx = (v.nx + kBlock - 1) / kBlock, by = (v.ny + kBlock - 1) / kBlock,
+            bz = (v.nz + kBlock - 1) / kBlock;
+  std::vector<float> block_max(static_cast<std::size_t>(bx) * by * bz, -1e30f);
+  for (int k = 0; k < v.nz; ++k) {
+    for (int j = 0; j < v.ny; ++j) {
+      for (int i = 0; i < v.nx; ++i) {
+        const float value = v.values[(static_cast<std::size_t>(k) * v.ny + j) * v.nx + i];
+        for (int c = std::max(0, (k - 1) / kBlock); c <= std::min(bz - 1, (k + 1) / kBlock); ++c) {
+          for (int b = std::max(0, (j - 1) / kBlock); b <= std::min(by - 1, (j + 1) / kBlock);
+               ++b) {
+            for (int a = std::max(0, (i - 1) / kBlock); a <= std::min(bx - 1, (i + 1) / kBlock);
+                 ++a) {
+              float& slot = block_max[(static_cast<std::size_t>(c) * by + b) * bx + a];
+              slot = std::max(slot, value);
+            }
+          }
+        }
+      }
+    }
+  }
+  m.blocks_per_unit =
+      Eigen::Vector3f(static_cast<float>(v.nx) / kBlock, static_cast<float>(v.ny) / kBlock,
+                      static_cast<float>(v.nz) / kBlock);
+  m.block_lookup = Eigen::Vector3f(static_cast<float>(v.nx) / (kBlock * bx),
+                                   static_cast<float>(v.ny) / (kBlock * by),
+                                   static_cast<float>(v.nz) / (kBlock * bz));
+  // The rays run only through the blocks that hold anything visible: the box around them
+  // (and the voxel of apron linear filtering reads) is what is rasterised and marched.
+  int lo_block[3] = {bx, by, bz}, hi_block[3] = {-1, -1, -1};
+  for (int c = 0; c < bz; ++c) {
+    for (int b = 0; b < by; ++b) {
+      for (int a = 0; a < bx; ++a) {
+        if (block_max[(static_cast<std::size_t>(c) * by + b) * bx + a] < m.visible_from) continue;
+        const int at[3] = {a, b, c};
+        for (int axis = 0; axis < 3; ++axis) {
+          lo_block[axis] = std::min(lo_block[axis], at[axis]);
+          hi_block[axis] = std::max(hi_block[axis], at[axis]);
+        }
+      }
+    }
+  }
+  m.empty = hi_block[0] < 0;
+  Eigen::Vector3d box_lo(-0.5, -0.5, -0.5), box_hi = n.array() - 0.5;
+  if (!m.empty) {
+    for (int axis = 0; axis < 3; ++axis) {
+      box_lo[axis] = std::max(-0.5, lo_block[axis] * kBlock - 1.5);
+      box_hi[axis] = std::min(n[axis] - 0.5, (hi_block[axis] + 1) * kBlock + 0.5);
+    }
+  }
+  m.box_lo = ((box_lo.array() + 0.5) / n.array()).matrix().cast<float>();
+  m.box_hi = ((box_hi.array() + 0.5) / n.array()).matrix().cast<float>();
+  for (int c = 0; c < 8; ++c) {
+    const Eigen::Vector4d ijk((c & 1) ? box_hi.x() : box_lo.x(), (c & 2) ? box_hi.y() : box_lo.y(),
+                              (c & 4) ? box_hi.z() : box_lo.z(), 1.0);
+    m.corners[static_cast<std::size_t>(c)] = (v.T_marker_voxel * ijk).head<3>();
+  }
+  m.diagonal_mm = (m.corners[7] - m.corners[0]).norm();
   try {
     m.program = link_program(shaders::kVolumeVert, shaders::kVolumeFrag, "volume");
+    m.composite_program =
+        link_program(shaders::kCompositeVert, shaders::kCompositeFrag, "composite");
+    m.u_picture = glGetUniformLocation(m.composite_program, "u_picture");
+    glGenVertexArrays(1, &m.empty_vertex_array);
     const GLuint p = m.program;
     m.u = {glGetUniformLocation(p, "u_clip_from_marker"),
            glGetUniformLocation(p, "u_texture_from_marker"),
@@ -194,7 +286,13 @@ VolumeRenderer::VolumeRenderer(const VolumeImage& v, const VolumeRenderOptions& 
            glGetUniformLocation(p, "u_volume"),
            glGetUniformLocation(p, "u_transfer"),
            glGetUniformLocation(p, "u_depth"),
-           glGetUniformLocation(p, "u_max_gradient")};
+           glGetUniformLocation(p, "u_max_gradient"),
+           glGetUniformLocation(p, "u_blocks"),
+           glGetUniformLocation(p, "u_blocks_per_unit"),
+           glGetUniformLocation(p, "u_block_lookup"),
+           glGetUniformLocation(p, "u_visible_from"),
+           glGetUniformLocation(p, "u_box_lo"),
+           glGetUniformLocation(p, "u_box_hi")};
 
     glGenTextures(1, &m.volume_texture);
     glBindTexture(GL_TEXTURE_3D, m.volume_texture);
@@ -207,7 +305,15 @@ VolumeRenderer::VolumeRenderer(const VolumeImage& v, const VolumeRenderOptions& 
     for (GLenum wrap : {GL_TEXTURE_WRAP_S, GL_TEXTURE_WRAP_T, GL_TEXTURE_WRAP_R}) {
       glTexParameteri(GL_TEXTURE_3D, wrap, GL_CLAMP_TO_EDGE);
     }
-    const std::vector<uint8_t> table = tabulate(stretched, m.transfer_lo, m.transfer_hi);
+    glGenTextures(1, &m.block_texture);
+    glBindTexture(GL_TEXTURE_3D, m.block_texture);
+    glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, bx, by, bz, 0, GL_RED, GL_FLOAT, block_max.data());
+    glTexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    glTexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    for (GLenum wrap : {GL_TEXTURE_WRAP_S, GL_TEXTURE_WRAP_T, GL_TEXTURE_WRAP_R}) {
+      glTexParameteri(GL_TEXTURE_3D, wrap, GL_CLAMP_TO_EDGE);
+    }
+
     glGenTextures(1, &m.transfer_texture);
     glBindTexture(GL_TEXTURE_2D, m.transfer_texture);
     glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, kTransferEntries, 1, 0, GL_RGBA, GL_UNSIGNED_BYTE,
@@ -255,6 +361,14 @@ const std::array<Eigen::Vector3d, 8>& VolumeRenderer::corners() const {
   return impl_->corners;
 }
 
+void VolumeRenderer::set_resolution_scale(float scale) {
+  impl_->options.resolution_scale = std::clamp(scale, 0.25f, 1.0f);
+}
+
+float VolumeRenderer::resolution_scale() const {
+  return impl_->options.resolution_scale;
+}
+
 void VolumeRenderer::set_step_voxels(float step) {
   impl_->options.step_voxels = std::max(0.1f, step);
 }
@@ -267,6 +381,7 @@ void VolumeRenderer::draw(const Eigen::Matrix4d& clip_from_marker,
                           const Eigen::Vector4d& eye_marker, unsigned depth_texture, int width,
                           int height, float brightness) {
   Impl& m = *impl_;
+  if (m.empty) return;
   const double step_mm = m.options.step_voxels * m.finest_mm;
   glUseProgram(m.program);
   const Eigen::Matrix4f clip = clip_from_marker.cast<float>();
@@ -289,7 +404,40 @@ void VolumeRenderer::draw(const Eigen::Matrix4d& clip_from_marker,
   glUniform1f(m.u.brightness, brightness);
   glUniform4fv(m.u.clip_plane, 1, plane.data());
   glUniform1i(m.u.max_steps, static_cast<int>(std::ceil(m.diagonal_mm / step_mm)) + 2);
-  glUniform2f(m.u.viewport, static_cast<float>(width), static_cast<float>(height));
+  // At a reduced resolution the rays are cast into a picture of their own.
+  const float scale = std::clamp(m.options.resolution_scale, 0.25f, 1.0f);
+  const bool reduced = scale < 1.0f;
+  const int rays_w = reduced ? std::max(1, static_cast<int>(std::ceil(width * scale))) : width;
+  const int rays_h = reduced ? std::max(1, static_cast<int>(std::ceil(height * scale))) : height;
+  GLint presented = 0;
+  glGetIntegerv(GL_FRAMEBUFFER_BINDING, &presented);
+  if (reduced) {
+    if (m.picture_width != rays_w || m.picture_height != rays_h) {
+      if (m.picture_texture == 0) glGenTextures(1, &m.picture_texture);
+      glBindTexture(GL_TEXTURE_2D, m.picture_texture);
+      glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, rays_w, rays_h, 0, GL_RGBA, GL_UNSIGNED_BYTE,
+                   nullptr);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+      if (m.picture_framebuffer == 0) glGenFramebuffers(1, &m.picture_framebuffer);
+      glBindFramebuffer(GL_FRAMEBUFFER, m.picture_framebuffer);
+      glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, m.picture_texture,
+                             0);
+      if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE) {
+        glBindFramebuffer(GL_FRAMEBUFFER, static_cast<GLuint>(presented));
+        throw Error("volume: the reduced-resolution picture's framebuffer is incomplete");
+      }
+      m.picture_width = rays_w;
+      m.picture_height = rays_h;
+    }
+    glBindFramebuffer(GL_FRAMEBUFFER, m.picture_framebuffer);
+    glViewport(0, 0, rays_w, rays_h);
+    glClearColor(0, 0, 0, 0);
+    glClear(GL_COLOR_BUFFER_BIT);
+  }
+  glUniform2f(m.u.viewport, static_cast<float>(rays_w), static_cast<float>(rays_h));
   glActiveTexture(GL_TEXTURE0);
   glBindTexture(GL_TEXTURE_3D, m.volume_texture);
   glUniform1i(m.u.volume, 0);
@@ -299,6 +447,14 @@ void VolumeRenderer::draw(const Eigen::Matrix4d& clip_from_marker,
   glActiveTexture(GL_TEXTURE2);
   glBindTexture(GL_TEXTURE_2D, depth_texture);
   glUniform1i(m.u.depth, 2);
+  glActiveTexture(GL_TEXTURE3);
+  glBindTexture(GL_TEXTURE_3D, m.block_texture);
+  glUniform1i(m.u.blocks, 3);
+  glUniform3fv(m.u.blocks_per_unit, 1, m.blocks_per_unit.data());
+  glUniform3fv(m.u.block_lookup, 1, m.block_lookup.data());
+  glUniform1f(m.u.visible_from, m.visible_from);
+  glUniform3fv(m.u.box_lo, 1, m.box_lo.data());
+  glUniform3fv(m.u.box_hi, 1, m.box_hi.data());
   // The rays compare their own depth with the meshes'; the box's faces are not
   // depth-tested. Premultiplied colour over the meshes' colour.
   glDisable(GL_DEPTH_TEST);
@@ -307,6 +463,16 @@ void VolumeRenderer::draw(const Eigen::Matrix4d& clip_from_marker,
   glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
   glBindVertexArray(m.vertex_array);
   glDrawElements(GL_TRIANGLES, 36, GL_UNSIGNED_SHORT, nullptr);
+  if (reduced) {
+    glBindFramebuffer(GL_FRAMEBUFFER, static_cast<GLuint>(presented));
+    glViewport(0, 0, width, height);
+    glUseProgram(m.composite_program);
+    glActiveTexture(GL_TEXTURE0);
+    glBindTexture(GL_TEXTURE_2D, m.picture_texture);
+    glUniform1i(m.u_picture, 0);
+    glBindVertexArray(m.empty_vertex_array);
+    glDrawArrays(GL_TRIANGLES, 0, 3);
+  }
   glBindVertexArray(0);
   glDisable(GL_BLEND);
   glActiveTexture(GL_TEXTURE0);

@@ -49,6 +49,9 @@ struct VolumeRenderOptions {
   // [first, last] control point spans [level − window/2, level + window/2]. 0: as given.
   float window = 0, level = 0;
   float step_voxels = 0.5;  // the ray's step, in voxels of the finest axis
+  // The rays are cast for this share of the display's pixels along each axis (0.25 to 1),
+  // and their picture scaled up over the meshes: the cost falls with its square.
+  float resolution_scale = 1.0;
   bool shading = true;
   // A plane that cuts the volume away (e.g. along the planned implant's axis), in the case
   // frame: points p with n·p + d > 0 are not drawn. n = 0: no plane.
@@ -75,6 +78,8 @@ class VolumeRenderer {
   const std::array<Eigen::Vector3d, 8>& corners() const;
   void set_step_voxels(float step);
   float step_voxels() const;
+  void set_resolution_scale(float scale);
+  float resolution_scale() const;
 
  private:
   struct Impl;

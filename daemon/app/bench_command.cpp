@@ -11,6 +11,7 @@
 #include "daemon/app/soak_benchmark.hpp"
 #include "daemon/bench/accuracy_experiment.hpp"
 #include "daemon/bench/independent_experiment.hpp"
+#include "daemon/bench/render_benchmark.hpp"
 #include "daemon/bench/tracking_benchmark.hpp"
 #include "daemon/calibration/calibration_file.hpp"
 #include "daemon/common/error.hpp"
@@ -89,6 +90,26 @@ int bench_tracking(const BenchArgs& args) {
   });
 }
 
+int bench_render(const BenchArgs& args) {
+  return guarded("render", [&] {
+    const config::Config cfg = load_config(args.config);
+    bench::RenderBenchmarkOptions options;
+    options.frames = args.frames;
+    options.surfaces = load_scene(load_case(cfg.case_file, cfg.tracking.dictionary));
+    if (args.quick) {
+      options.displays = {{430, 240}, {1280, 720}};
+      options.volume_sides = {64, 256};
+    }
+    const std::vector<bench::RenderRow> rows = bench::run_render_benchmark(options);
+    bench::print_render_table(std::cout, rows);
+    if (!args.plot.empty()) {
+      bench::write_fig6_plot(args.plot, rows);
+      std::cout << "\nFig. 6 plot: " << args.plot.string() << '\n';
+    }
+    std::cout.flush();
+  });
+}
+
 int bench_soak(const SoakOptions& options) {
   return guarded("soak", [&] {
     print_soak_report(std::cout, run_soak_benchmark(options));
@@ -125,6 +146,19 @@ void add_bench_commands(CLI::App& app, int& status) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   speed->callback([args, &status] { status = bench_tracking(*args); });
+
+  auto render_args = std::make_shared<BenchArgs>();
+  render_args->frames = 20;
+  CLI::App* render = bench->add_subcommand(
+      "render", "The paper's Fig. 6: frames per second against volume size and display size");
+  render->add_option("--config", render_args->config, "Configuration file (its case's surfaces)")
+      ->capture_default_str();
+  render->add_option("--frames", render_args->frames, "Frames timed per configuration")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  render->add_option("--plot", render_args->plot, "Write the Fig. 6 plot to this PNG file");
+  render->add_flag("--quick", render_args->quick, "Two displays and two volume sizes only");
+  render->callback([render_args, &status] { status = bench_render(*render_args); });
 
   // Its own options: its --frames default differs from `tracking`'s.
   auto soak_args = std::make_shared<SoakOptions>();

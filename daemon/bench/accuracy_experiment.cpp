@@ -19,7 +19,6 @@
 namespace ostd::bench {
 namespace {
 
-
 Eigen::Vector3d apply(const Eigen::Matrix4d& T, const Eigen::Vector3d& p) {
   return T.topLeftCorner<3, 3>() * p + T.topRightCorner<3, 1>();
 }

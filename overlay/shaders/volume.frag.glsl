@@ -26,6 +26,11 @@ uniform float u_ambient;
 uniform float u_brightness;
 uniform vec4 u_clip_plane;         // marker mm: samples with dot(xyz, p) + w > 0 are cut away
 uniform int u_max_steps;
+uniform sampler3D u_blocks;        // the largest value of each block of voxels, nearest
+uniform vec3 u_blocks_per_unit;    // blocks per unit of texture coordinate, along each axis
+uniform vec3 u_block_lookup;       // texture coordinate → the block texture's coordinate
+uniform float u_visible_from;      // the smallest value the transfer function shows
+uniform vec3 u_box_lo, u_box_hi;   // the part of [0, 1]³ that holds anything visible
 uniform float u_max_gradient;      // per mm; samples on steeper boundaries get no opacity; 0: off
 
 out vec4 o_color;
@@ -49,35 +54,61 @@ void main() {
   vec3 o = (u_texture_from_marker * vec4(origin, 1.0)).xyz;
   vec3 d = (u_texture_from_marker * vec4(dir, 0.0)).xyz;
   vec3 inv = 1.0 / d;
-  vec3 ta = (vec3(0.0) - o) * inv;
-  vec3 tb = (vec3(1.0) - o) * inv;
+  vec3 ta = (u_box_lo - o) * inv;
+  vec3 tb = (u_box_hi - o) * inv;
   vec3 tmin = min(ta, tb), tmax = max(ta, tb);
   float t_enter = max(max(tmin.x, tmin.y), max(tmin.z, 0.0));
   float t_exit = min(min(tmax.x, tmax.y), tmax.z);
   float t_here = dot(v_position_marker - origin, dir);
   if (t_exit <= t_enter || abs(t_here - t_exit) > 1.0e-3 * (1.0 + abs(t_exit)) + 0.01) discard;
 
-  // The opaque meshes' depth at this pixel: the ray stops there.
+  // The opaque meshes' depth at this pixel: the ray stops there. Clip coordinates are
+  // linear along the ray, so the stop is where (z/w)/2 + 1/2 reaches that depth.
   float mesh_depth = texture(u_depth, gl_FragCoord.xy / u_viewport).r;
-  // Clip coordinates are linear along the ray.
-  vec4 clip0 = u_clip_from_marker * vec4(origin, 1.0);
-  vec4 clipd = u_clip_from_marker * vec4(dir, 0.0);
+  if (mesh_depth < 1.0) {
+    vec4 clip0 = u_clip_from_marker * vec4(origin, 1.0);
+    vec4 clipd = u_clip_from_marker * vec4(dir, 0.0);
+    float ndc = 2.0 * mesh_depth - 1.0;
+    float denominator = clipd.z - ndc * clipd.w;
+    if (abs(denominator) > 1.0e-12) {
+      float t_stop = (ndc * clip0.w - clip0.z) / denominator;
+      if (t_stop > 0.0) t_exit = min(t_exit, t_stop);
+    }
+  }
+  // The clipping plane cuts the ray to an interval too.
+  float side0 = dot(u_clip_plane.xyz, origin) + u_clip_plane.w;
+  float sided = dot(u_clip_plane.xyz, dir);
+  if (abs(sided) > 1.0e-12) {
+    float t_plane = -side0 / sided;
+    if (sided > 0.0) t_exit = min(t_exit, t_plane); else t_enter = max(t_enter, t_plane);
+  } else if (side0 > 0.0) {
+    discard;
+  }
+  if (t_exit <= t_enter) discard;
 
   // A start offset that differs from pixel to pixel turns the steps' wood grain into noise.
   float jitter = fract(sin(dot(gl_FragCoord.xy, vec2(12.9898, 78.233))) * 43758.5453);
-  float t = t_enter + jitter * u_step_mm;
+  float t_first = t_enter + jitter * u_step_mm;
+  float t = t_first;
   vec3 color = vec3(0.0);
   float alpha = 0.0;
   float scale = 1.0 / (u_transfer_range.y - u_transfer_range.x);
   float exponent = u_step_mm / u_opacity_step_mm;
   for (int i = 0; i < u_max_steps; ++i) {
     if (t > t_exit || alpha > 0.98) break;
-    vec4 c = clip0 + t * clipd;
-    if (0.5 * c.z / c.w + 0.5 >= mesh_depth) break;
-    vec3 p = origin + t * dir;
+    vec3 tc = o + t * d;
+    // Empty space: a block whose largest value the transfer function shows nothing of is
+    // crossed in one step, to where the ray leaves it.
+    if (texture(u_blocks, tc * u_block_lookup).r < u_visible_from) {
+      vec3 cell = floor(tc * u_blocks_per_unit);
+      vec3 far_side = (cell + step(vec3(0.0), d)) / u_blocks_per_unit;
+      vec3 t_faces = (far_side - o) * inv;
+      float t_leave = min(min(t_faces.x, t_faces.y), t_faces.z);
+      // The next step of the ray's own lattice past the block, so the skip leaves no seam.
+      t = max(t + u_step_mm, t_first + u_step_mm * ceil((t_leave - t_first) / u_step_mm + 1.0e-4));
+      continue;
+    }
     t += u_step_mm;
-    if (dot(u_clip_plane.xyz, p) + u_clip_plane.w > 0.0) continue;
-    vec3 tc = o + (t - u_step_mm) * d;
     float hu = hu_at(tc);
     vec4 tf = texture(u_transfer, vec2(clamp((hu - u_transfer_range.x) * scale, 0.0, 1.0), 0.5));
     if (tf.a < 0.002) continue;
