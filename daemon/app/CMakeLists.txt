@@ -13,12 +13,14 @@ add_library(ostd_app
   pose_json.cpp
   render_command.cpp
   run_command.cpp
+  service_runtime.cpp
   session.cpp
   soak_benchmark.cpp
   track_command.cpp)
 target_link_libraries(ostd_app
   PRIVATE ostd_bench
   PUBLIC ostd_config ostd_calibration ostd_model ostd_capture ostd_tracking ostd_overlay
+         ostd_service ostd_control
          ostd_common ostd_opencv nlohmann_json::nlohmann_json Eigen3::Eigen CLI11::CLI11)
 
 add_executable(ostd main.cpp)

@@ -12,6 +12,9 @@ struct RunArgs {
   std::optional<std::string> input;          // overrides camera.source
   std::optional<int> frames;                 // overrides run.frames
   std::optional<std::filesystem::path> png;  // overrides display.png
+  // The control socket (see daemon/control/); default under systemd:
+  // $RUNTIME_DIRECTORY/control.sock, otherwise none.
+  std::optional<std::filesystem::path> control_socket;
 };
 int run_command(const RunArgs& args);
 

@@ -37,6 +37,9 @@ int ostd_main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   cmd_run->add_option("--png", run_png,
                       "Write the microdisplay picture here, overrides display.png");
+  std::string run_socket;
+  cmd_run->add_option("--control-socket", run_socket,
+                      "Control socket for ostdctl (default under systemd: /run/ostd/control.sock)");
 
   std::string check_file;
   CLI::App* cmd_check = app.add_subcommand(
@@ -88,6 +91,7 @@ int ostd_main(int argc, char** argv) {
     if (!run_input.empty()) run.input = run_input;
     if (run_frames >= 0) run.frames = run_frames;
     if (!run_png.empty()) run.png = run_png;
+    if (!run_socket.empty()) run.control_socket = run_socket;
     return ostd::app::run_command(run);
   }
   if (*cmd_check) return ostd::app::check_config_command(check_file);

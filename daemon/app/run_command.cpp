@@ -1,5 +1,6 @@
 #include <csignal>
 #include <iostream>
+#include <memory>
 #include <optional>
 #include <string>
 
@@ -7,6 +8,7 @@
 
 #include "daemon/app/commands.hpp"
 #include "daemon/app/daemon_pipeline.hpp"
+#include "daemon/app/service_runtime.hpp"
 #include "daemon/app/session.hpp"
 #include "daemon/common/error.hpp"
 #include "daemon/common/process_memory.hpp"
@@ -40,7 +42,9 @@ int run_command(const RunArgs& args) {
     if (args.frames) cfg.run.frames = *args.frames;
     if (args.png) cfg.display.png = *args.png;
 
-    DaemonPipeline p(session, std::cerr);
+    ServiceRuntime service(args, session);
+    auto pipeline = std::make_unique<DaemonPipeline>(session, service.log());
+    const DaemonPipeline& p = *pipeline;
     std::cerr << "ostd: config " << cfg.file.string() << " | source " << p.source->describe()
               << " | calibration " << cfg.calibration_file.string() << " | case \""
               << session.case_description.name << "\" (" << session.scene.size() << " objects, "
@@ -51,8 +55,7 @@ int run_command(const RunArgs& args) {
               << ") | display " << p.display->describe() << std::endl;
 
     install_stop_handlers();
-    const LoopSummary s = run_frame_loop(*p.source, p.tracker, session.calibration, *p.display,
-                                         p.renderer, loop_options(cfg, p, &std::cerr), g_stop);
+    const LoopSummary s = service.run(pipeline, g_stop);
 
     const double tracked_pct =
         s.frames > 0 ? 100.0 * static_cast<double>(s.tracked) / static_cast<double>(s.frames) : 0.0;
