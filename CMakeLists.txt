@@ -15,6 +15,9 @@ set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 
 add_compile_options(-Wall -Wextra -Werror)
 
+# `ostd bench` and its baselines (AprilTag); the Debian package turns it off (debian/rules).
+option(OSTD_BENCH "Build the benchmarks and `ostd bench`" ON)
+
 # Every third-party dependency comes from Debian (see the README for why each one).
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d aruco)
@@ -38,8 +41,13 @@ include_directories(${PROJECT_SOURCE_DIR})
 
 add_subdirectory(daemon)
 add_subdirectory(overlay)
+add_subdirectory(systemd)  # what `cmake --install` puts on the box (the Debian package)
 
 include(CTest)
 if(BUILD_TESTING)
+  if(NOT OSTD_BENCH)
+    message(FATAL_ERROR "The tests use the benchmark's code: configure with -DOSTD_BENCH=ON, "
+                        "or -DBUILD_TESTING=OFF for a package build")
+  endif()
   add_subdirectory(tests)
 endif()

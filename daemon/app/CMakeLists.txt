@@ -1,5 +1,4 @@
 add_library(ostd_app
-  bench_command.cpp
   calibrate_camera_command.cpp
   calibrate_eye_command.cpp
   calibrate_spaam_command.cpp
@@ -18,11 +17,18 @@ add_library(ostd_app
   soak_benchmark.cpp
   track_command.cpp)
 target_link_libraries(ostd_app
-  PRIVATE ostd_bench
   PUBLIC ostd_config ostd_calibration ostd_model ostd_capture ostd_tracking ostd_overlay
          ostd_service ostd_control
          ostd_common ostd_opencv nlohmann_json::nlohmann_json Eigen3::Eigen CLI11::CLI11)
 
+# `ostd bench` only with OSTD_BENCH: the package builds without it, so the daemon on the
+# box does not carry the benchmark's baselines (AprilTag) it never runs.
+if(OSTD_BENCH)
+  target_sources(ostd_app PRIVATE bench_command.cpp)
+  target_link_libraries(ostd_app PRIVATE ostd_bench)
+endif()
+
 add_executable(ostd main.cpp)
-target_compile_definitions(ostd PRIVATE OSTD_VERSION="${PROJECT_VERSION}")
+target_compile_definitions(ostd PRIVATE OSTD_VERSION="${PROJECT_VERSION}"
+  $<$<BOOL:${OSTD_BENCH}>:OSTD_WITH_BENCH>)
 target_link_libraries(ostd PRIVATE ostd_app)

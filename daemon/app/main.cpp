@@ -3,7 +3,9 @@
 
 #include <CLI/CLI.hpp>
 
+#ifdef OSTD_WITH_BENCH
 #include "daemon/app/bench_command.hpp"
+#endif
 #include "daemon/app/calibrate_camera_command.hpp"
 #include "daemon/app/calibrate_eye_command.hpp"
 #include "daemon/app/calibrate_spaam_command.hpp"
@@ -76,7 +78,9 @@ int ostd_main(int argc, char** argv) {
   ostd::app::add_calibrate_eye_command(*cmd_calibrate, status);
   ostd::app::add_calibrate_spaam_command(*cmd_calibrate, status);
   ostd::app::add_calibration_commands(app, status);
+#ifdef OSTD_WITH_BENCH
   ostd::app::add_bench_commands(app, status);
+#endif
 
   try {
     app.parse(argc, argv);

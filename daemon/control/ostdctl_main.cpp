@@ -32,6 +32,8 @@ int ostdctl_main(int argc, char** argv) {
   app.add_option("--socket", socket, "The daemon's control socket")->capture_default_str();
   app.add_flag("--json", json, "Print the daemon's JSON reply as it is");
   app.require_subcommand(1);
+  // --json and --socket may also follow the subcommand.
+  app.fallthrough();
   CLI::App* status = app.add_subcommand("status", "Tracking, fps, latency, calibration, config");
   std::string level;
   CLI::App* brightness = app.add_subcommand("brightness", "Set the overlay's brightness");
