@@ -17,9 +17,11 @@ DEPS := build-essential cmake ninja-build pkg-config \
         libtomlplusplus-dev nlohmann-json3-dev libcli11-dev libassimp-dev libapriltag-dev \
         libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri \
         libgtest-dev libgmock-dev libbenchmark-dev \
-        clang-format clang-tidy cppcheck opencv-doc
+        clang-format clang-tidy cppcheck opencv-doc \
+        libsystemd-dev libarchive-dev systemd-container openssh-server openssh-client \
+        debhelper lintian fakeroot ansible
 
-.PHONY: all build deps test run bench lint format clean
+.PHONY: all build deps test run bench lint format clean deb
 
 all: build
 
@@ -59,6 +61,17 @@ bench: deps
 	$(OSTD) bench accuracy --config $(CONFIG) --case config/cases/example/board.toml --plot $(BUILD)/accuracy-board.png
 	$(OSTD) bench tracking --config $(CONFIG)
 	$(OSTD) bench soak --config $(CONFIG) --frames 3000
+
+# The Debian package, built by dpkg-buildpackage from a copy of the work tree's files (tracked and new, not ignored) (so that
+# nothing is written beside the work tree), then checked by tests/package/check-deb.sh.
+DEB_DIR := $(BUILD)/deb
+deb: deps
+	rm -rf $(DEB_DIR) && mkdir -p $(DEB_DIR)/ostd
+	git ls-files -z --cached --others --exclude-standard | xargs -0 cp --parents -t $(DEB_DIR)/ostd
+	cd $(DEB_DIR)/ostd && dpkg-buildpackage -b -us -uc -j$(JOBS) >../build.log 2>&1 || \
+	  { tail -40 ../build.log; exit 1; }
+	tests/package/check-deb.sh $$(ls $(DEB_DIR)/ostd_*.deb)
+	@echo "make deb: $$(ls $(DEB_DIR)/ostd_*.deb)"
 
 lint: deps $(BUILD)/build.ninja
 	@files=$$(git ls-files '*.cpp' '*.hpp'); \

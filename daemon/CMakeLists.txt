@@ -7,6 +7,7 @@ add_subdirectory(capture)      # frame sources: v4l2, images, video, sim
 add_subdirectory(tracking)     # ArUco detection and marker pose
 add_subdirectory(service)      # sd_notify and the journal's fields
 add_subdirectory(control)      # the control socket and ostdctl
+add_subdirectory(push)         # bundles and releases for ostd push
 if(OSTD_BENCH)
   add_subdirectory(bench)      # the accuracy experiment and the tracking benchmark
 endif()

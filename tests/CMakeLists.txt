@@ -14,5 +14,6 @@ add_subdirectory(tracking)
 add_subdirectory(overlay)
 add_subdirectory(e2e)
 add_subdirectory(control)   # the control socket and ostdctl
+add_subdirectory(push)      # ostd push through a real sshd
 add_subdirectory(service)   # the unit's hardening; the daemon under a real systemd
 add_subdirectory(bench)     # `make bench`: figures, never pass/fail

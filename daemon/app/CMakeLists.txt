@@ -10,6 +10,7 @@ add_library(ostd_app
   latency_stats.cpp
   output_devices.cpp
   pose_json.cpp
+  push_commands.cpp
   render_command.cpp
   run_command.cpp
   service_runtime.cpp
@@ -18,7 +19,7 @@ add_library(ostd_app
   track_command.cpp)
 target_link_libraries(ostd_app
   PUBLIC ostd_config ostd_calibration ostd_model ostd_capture ostd_tracking ostd_overlay
-         ostd_service ostd_control
+         ostd_service ostd_control ostd_push
          ostd_common ostd_opencv nlohmann_json::nlohmann_json Eigen3::Eigen CLI11::CLI11)
 
 # `ostd bench` only with OSTD_BENCH: the package builds without it, so the daemon on the

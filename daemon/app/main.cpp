@@ -11,6 +11,7 @@
 #include "daemon/app/calibrate_spaam_command.hpp"
 #include "daemon/app/calibration_commands.hpp"
 #include "daemon/app/commands.hpp"
+#include "daemon/app/push_commands.hpp"
 #include "daemon/app/session.hpp"
 
 #ifndef OSTD_VERSION
@@ -78,6 +79,7 @@ int ostd_main(int argc, char** argv) {
   ostd::app::add_calibrate_eye_command(*cmd_calibrate, status);
   ostd::app::add_calibrate_spaam_command(*cmd_calibrate, status);
   ostd::app::add_calibration_commands(app, status);
+  ostd::app::add_push_commands(app, status);
 #ifdef OSTD_WITH_BENCH
   ostd::app::add_bench_commands(app, status);
 #endif

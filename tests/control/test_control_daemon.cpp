@@ -104,6 +104,7 @@ class ControlDaemon : public ::testing::Test {
             "\"" + (src / "cases/example/case.toml").string() + "\"");
     replace("path = \"xy-table\"", "path = \"static\"");
     replace("png_every = 0", "png_every = 3");
+    replace("frames_per_step = 15", "frames_per_step = 1000000");  // the sweep would end
     config_text = text;
     config = dir / "ostd.toml";
     write_file(config, text);

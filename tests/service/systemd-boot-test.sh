@@ -15,6 +15,9 @@ fi
 work=$(mktemp -d /tmp/ostd-boot-test.XXXXXX)
 trap 'rm -rf "$work"' EXIT
 DESTDIR="$work/root" cmake --install "$build" --prefix /usr >/dev/null
+# The simulated camera's sweep ends after a few seconds; a box's camera does not.
+sed -i 's/^frames_per_step = 15$/frames_per_step = 1000000/' "$work/root/etc/ostd/ostd.toml"
+grep -q '^frames_per_step = 1000000$' "$work/root/etc/ostd/ostd.toml"
 # Debian 12 is merged-/usr: what the package puts in /lib is in /usr/lib.
 cp -a "$work/root/lib/." "$work/root/usr/lib/"
 mkdir -p "$work/out"
