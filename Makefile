@@ -19,7 +19,7 @@ DEPS := build-essential cmake ninja-build pkg-config \
         libgtest-dev libgmock-dev libbenchmark-dev \
         clang-format clang-tidy cppcheck opencv-doc \
         libsystemd-dev libarchive-dev systemd-container openssh-server openssh-client \
-        debhelper lintian fakeroot ansible
+        debhelper lintian fakeroot
 
 .PHONY: all build deps test run bench lint format clean deb
 
