@@ -64,6 +64,7 @@ int run_ssh(const PushArgs& a, const std::string& remote_command, int stdin_fd) 
   if (pid == 0) {
     if (stdin_fd >= 0) dup2(stdin_fd, 0);
     std::vector<char*> args;
+    args.reserve(argv.size() + 1);
     for (std::string& s : argv) args.push_back(s.data());
     args.push_back(nullptr);
     execvp("ssh", args.data());

@@ -48,7 +48,7 @@ Releases::Releases(fs::path dir) : dir_(std::move(dir)) {
 
 fs::path Releases::current() const {
   std::error_code ec;
-  const fs::path target = fs::canonical(dir_ / "current", ec);
+  fs::path target = fs::canonical(dir_ / "current", ec);
   if (ec) throw Error((dir_ / "current").string() + ": no current config: " + ec.message());
   return target;
 }
@@ -61,7 +61,7 @@ std::optional<fs::path> Releases::previous() const {
 }
 
 fs::path Releases::make_staging() const {
-  const fs::path staging = dir_ / ("staging-" + release_id());
+  fs::path staging = dir_ / ("staging-" + release_id());
   std::error_code ec;
   if (!fs::create_directory(staging, ec))
     throw Error(staging.string() + ": cannot make the staging folder: " +
@@ -87,7 +87,7 @@ void Releases::point(const std::string& link, const fs::path& target) const {
 
 fs::path Releases::commit(const fs::path& staging) {
   const fs::path was = current();
-  const fs::path release = dir_ / "releases" / staging.filename().string().substr(8);
+  fs::path release = dir_ / "releases" / staging.filename().string().substr(8);
   std::error_code ec;
   fs::rename(staging, release, ec);
   if (ec) throw Error(release.string() + ": cannot move the staged release: " + ec.message());
