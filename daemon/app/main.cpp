@@ -3,12 +3,15 @@
 
 #include <CLI/CLI.hpp>
 
+#ifdef OSTD_WITH_BENCH
 #include "daemon/app/bench_command.hpp"
+#endif
 #include "daemon/app/calibrate_camera_command.hpp"
 #include "daemon/app/calibrate_eye_command.hpp"
 #include "daemon/app/calibrate_spaam_command.hpp"
 #include "daemon/app/calibration_commands.hpp"
 #include "daemon/app/commands.hpp"
+#include "daemon/app/push_commands.hpp"
 #include "daemon/app/session.hpp"
 
 #ifndef OSTD_VERSION
@@ -37,6 +40,9 @@ int ostd_main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   cmd_run->add_option("--png", run_png,
                       "Write the microdisplay picture here, overrides display.png");
+  std::string run_socket;
+  cmd_run->add_option("--control-socket", run_socket,
+                      "Control socket for ostdctl (default under systemd: /run/ostd/control.sock)");
 
   std::string check_file;
   CLI::App* cmd_check = app.add_subcommand(
@@ -73,7 +79,10 @@ int ostd_main(int argc, char** argv) {
   ostd::app::add_calibrate_eye_command(*cmd_calibrate, status);
   ostd::app::add_calibrate_spaam_command(*cmd_calibrate, status);
   ostd::app::add_calibration_commands(app, status);
+  ostd::app::add_push_commands(app, status);
+#ifdef OSTD_WITH_BENCH
   ostd::app::add_bench_commands(app, status);
+#endif
 
   try {
     app.parse(argc, argv);
@@ -88,6 +97,7 @@ int ostd_main(int argc, char** argv) {
     if (!run_input.empty()) run.input = run_input;
     if (run_frames >= 0) run.frames = run_frames;
     if (!run_png.empty()) run.png = run_png;
+    if (!run_socket.empty()) run.control_socket = run_socket;
     return ostd::app::run_command(run);
   }
   if (*cmd_check) return ostd::app::check_config_command(check_file);
