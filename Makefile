@@ -18,21 +18,56 @@ DEPS := build-essential cmake ninja-build pkg-config \
         libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri \
         libgtest-dev libgmock-dev libbenchmark-dev \
         clang-format clang-tidy cppcheck opencv-doc
+# From bookworm-backports, because bookworm's own are too old (libgpiod 1.6 has the v1
+# API). `make deps` adds the backports source and pins exactly these packages to it; a
+# package not listed here never comes from backports.
+BACKPORTS := libgpiod-dev libgpiod3
+BACKPORTS_LIST := /etc/apt/sources.list.d/ostd-bookworm-backports.sources
+BACKPORTS_PIN  := /etc/apt/preferences.d/ostd-bookworm-backports
 
-.PHONY: all build deps test run bench lint format clean
+.PHONY: all build deps deps-backports test run bench lint format clean vm-deps vm-test
 
 all: build
 
 # Installs only what is missing; quiet and quick when everything is there.
-deps:
+deps: deps-backports
 	@missing=$$(for p in $(DEPS); do \
 	    dpkg-query -W -f='$${db:Status-Status}\n' $$p 2>/dev/null | grep -qx installed || echo $$p; \
+	  done; \
+	  for p in $(BACKPORTS); do \
+	    dpkg-query -W -f='$${Version}\n' $$p 2>/dev/null | grep -q 'bpo12' || echo $$p; \
 	  done); \
 	if [ -n "$$missing" ]; then \
 	  echo "make deps: installing $$missing"; \
 	  if [ "$$(id -u)" -ne 0 ]; then SUDO=sudo; else SUDO=; fi; \
 	  $$SUDO env DEBIAN_FRONTEND=noninteractive apt-get update -q && \
 	  $$SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $$missing; \
+	fi
+
+# The device tests in a QEMU guest with Debian's 6.12 kernel (tests/vm/README.md): vivid,
+# gpio-sim, i2c-stub and virtio-gpu give the daemon real kernel interfaces. What it
+# downloads and builds is cached outside the work tree, in $(VM_CACHE).
+VM_CACHE ?= /var/cache/ostd-vm
+vm-deps:
+	@tests/vm/vm-deps.sh
+
+vm-test: deps vm-deps
+	$(MAKE) --no-print-directory build
+	OSTD_VM_CACHE=$(VM_CACHE) tests/vm/vm-test.sh $(BUILD)
+
+# The bookworm-backports source, and a pin of exactly $(BACKPORTS) to it (priority 500,
+# the same as bookworm's, so their newer version wins); written once.
+deps-backports:
+	@if [ ! -f $(BACKPORTS_LIST) ] || [ ! -f $(BACKPORTS_PIN) ]; then \
+	  echo "make deps: adding bookworm-backports for $(BACKPORTS)"; \
+	  if [ "$$(id -u)" -ne 0 ]; then SUDO=sudo; else SUDO=; fi; \
+	  printf '%s\n' 'Types: deb' 'URIs: http://deb.debian.org/debian' 'Suites: bookworm-backports' \
+	    'Components: main' 'Signed-By: /usr/share/keyrings/debian-archive-keyring.gpg' | \
+	    $$SUDO tee $(BACKPORTS_LIST) >/dev/null; \
+	  printf '%s\n' '# ostd (make deps): only these packages come from bookworm-backports.' \
+	    'Package: $(BACKPORTS)' 'Pin: release n=bookworm-backports' 'Pin-Priority: 500' | \
+	    $$SUDO tee $(BACKPORTS_PIN) >/dev/null; \
+	  $$SUDO env DEBIAN_FRONTEND=noninteractive apt-get update -q; \
 	fi
 
 $(BUILD)/build.ninja:

@@ -1,0 +1,38 @@
+#!/bin/sh
+# Runs inside the guest (see guest-init.sh): loads the virtual devices the tests use, from
+# the kernel prepared by prepare-kernel.sh, and runs the device tests built on the host.
+#
+#   guest-tests.sh BUILD_DIR KERNEL_ROOT
+set -u
+build=$1
+kroot=$2
+out=${OSTD_VM_OUT:-/tmp}
+kmod() { modprobe -d "$kroot" "$@"; }
+step() { echo "ostd-vm: $*"; }
+die() { echo "ostd-vm: FAILED: $*"; exit 1; }
+
+step "loading vivid (instance 0 single-planar, 1 multi-planar; video capture and output each)"
+kmod vivid n_devs=2 multiplanar=1,2 node_types=0x101,0x101 || die "modprobe vivid"
+
+step "making a gpio-sim chip with the board's button lines (board/qemu/ostd.toml)"
+kmod configfs || die "modprobe configfs"
+grep -q configfs /proc/mounts || mount -t configfs configfs /sys/kernel/config || die "configfs"
+kmod gpio-sim || die "modprobe gpio-sim (built by prepare-kernel.sh)"
+sim=/sys/kernel/config/gpio-sim/ostd-buttons
+mkdir -p "$sim/bank0" || die "gpio-sim configfs"
+echo 8 >"$sim/bank0/num_lines"
+echo ostd-buttons >"$sim/bank0/label" 2>/dev/null
+n=0
+for name in BRIGHTNESS_UP BRIGHTNESS_DOWN RECALIBRATE; do
+  mkdir -p "$sim/bank0/line$n"
+  echo "$name" >"$sim/bank0/line$n/name"
+  n=$((n + 1))
+done
+echo 1 >"$sim/live" || die "gpio-sim live"
+ls -l /dev/video* /dev/gpiochip* 2>&1
+
+step "running the device tests"
+"$build/bin/test_vm_devices" --gtest_output="xml:$out/test_vm_devices.xml" --gtest_color=no
+rc=$?
+step "device tests exit $rc"
+exit $rc
