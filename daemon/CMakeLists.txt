@@ -5,5 +5,7 @@ add_subdirectory(calibration)  # calibration files ↔ model::Calibration
 add_subdirectory(config)       # TOML config and case files → plain structs
 add_subdirectory(capture)      # frame sources: v4l2, images, video, sim
 add_subdirectory(tracking)     # ArUco detection and marker pose
+add_subdirectory(exposure)     # ostd's exposure loop, measured on the marker
+add_subdirectory(controls)     # GPIO buttons and the brightness
 add_subdirectory(bench)        # the accuracy experiment and the tracking benchmark
 add_subdirectory(app)          # frame loop, status, command line, the ostd binary

@@ -5,7 +5,9 @@
 # compiled into the library as string constants, so the binary needs no data files.
 set(OSTD_OVERLAY_SHADERS
   ${CMAKE_CURRENT_SOURCE_DIR}/shaders/mesh.vert.glsl
-  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/mesh.frag.glsl)
+  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/mesh.frag.glsl
+  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/text.vert.glsl
+  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/text.frag.glsl)
 set(OSTD_OVERLAY_SHADERS_CPP ${CMAKE_CURRENT_BINARY_DIR}/shaders_embedded.cpp)
 add_custom_command(
   OUTPUT ${OSTD_OVERLAY_SHADERS_CPP}

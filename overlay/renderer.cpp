@@ -12,6 +12,7 @@
 #include <utility>
 
 #include <Eigen/Dense>
+#include <opencv2/imgproc.hpp>
 
 #include "daemon/common/error.hpp"
 #include "overlay/shaders.hpp"
@@ -46,11 +47,14 @@ GLuint compile_shader(GLenum type, const char* source, const char* name) {
   return shader;
 }
 
-GLuint link_program(const char* vertex_source, const char* fragment_source) {
-  const GLuint vertex = compile_shader(GL_VERTEX_SHADER, vertex_source, "mesh.vert.glsl");
+GLuint link_program(const char* vertex_source, const char* fragment_source,
+                    const char* name = "mesh") {
+  const std::string vertex_name = std::string(name) + ".vert.glsl";
+  const std::string fragment_name = std::string(name) + ".frag.glsl";
+  const GLuint vertex = compile_shader(GL_VERTEX_SHADER, vertex_source, vertex_name.c_str());
   GLuint fragment = 0;
   try {
-    fragment = compile_shader(GL_FRAGMENT_SHADER, fragment_source, "mesh.frag.glsl");
+    fragment = compile_shader(GL_FRAGMENT_SHADER, fragment_source, fragment_name.c_str());
   } catch (...) {
     glDeleteShader(vertex);
     throw;
@@ -69,7 +73,7 @@ GLuint link_program(const char* vertex_source, const char* fragment_source) {
     std::string log(static_cast<size_t>(std::max(length, 1)), '\0');
     glGetProgramInfoLog(program, length, nullptr, log.data());
     glDeleteProgram(program);
-    throw Error("renderer: mesh shaders do not link: " + log);
+    throw Error(std::string("renderer: ") + name + " shaders do not link: " + log);
   }
   return program;
 }
@@ -88,6 +92,11 @@ IndicatorRect indicator_rect(int display_height) {
   const int size = std::max(kIndicatorMinPx,
                             static_cast<int>(std::lround(kIndicatorHeightShare * display_height)));
   return {size, size, size};
+}
+
+IndicatorRect message_origin(int display_height) {
+  const IndicatorRect indicator = indicator_rect(display_height);
+  return {indicator.column + 2 * indicator.size, indicator.row, indicator.size};
 }
 
 Eigen::Matrix4d clip_from_projection(const Eigen::Matrix<double, 3, 4>& P, int width, int height,
@@ -155,12 +164,22 @@ struct Renderer::Impl {
   GLint u_eye_marker = -1;
   std::vector<GpuObject> objects;
   std::vector<Ordered> order;  // reused every frame, so drawing does not allocate
+  // The message: its shaders, and the texture of the text last drawn into it.
+  GLuint text_program = 0;
+  GLuint text_vertex_array = 0;
+  GLuint text_texture = 0;
+  GLint u_text_rect = -1;
+  GLint u_text_rgb = -1;
+  GLint u_text_sampler = -1;
+  std::string text_shown;
+  int text_width = 0, text_height = 0;
 
   void upload(const SceneObject& object);
   void draw_object(const GpuObject& object, const Eigen::Matrix4d& clip_from_marker,
                    float brightness) const;
   void draw_case(const Eigen::Matrix<double, 3, 4>& P, float brightness);
   void draw_indicator(TrackingState state, float brightness) const;
+  void draw_message(const std::string& message, float brightness);
   void release() noexcept;
 };
 
@@ -254,6 +273,10 @@ void Renderer::Impl::release() noexcept {
   objects.clear();
   if (program != 0) glDeleteProgram(program);
   program = 0;
+  if (text_texture != 0) glDeleteTextures(1, &text_texture);
+  if (text_vertex_array != 0) glDeleteVertexArrays(1, &text_vertex_array);
+  if (text_program != 0) glDeleteProgram(text_program);
+  text_texture = text_vertex_array = text_program = 0;
 }
 
 Renderer::Renderer(Display& display, const std::vector<SceneObject>& objects)
@@ -272,6 +295,11 @@ Renderer::Renderer(Display& display, const std::vector<SceneObject>& objects)
     impl_->u_ambient = glGetUniformLocation(program, "u_ambient");
     impl_->u_eye_marker = glGetUniformLocation(program, "u_eye_marker");
     for (const auto& object : objects) impl_->upload(object);
+    impl_->text_program = link_program(shaders::kTextVert, shaders::kTextFrag, "text");
+    impl_->u_text_rect = glGetUniformLocation(impl_->text_program, "u_rect_ndc");
+    impl_->u_text_rgb = glGetUniformLocation(impl_->text_program, "u_rgb");
+    impl_->u_text_sampler = glGetUniformLocation(impl_->text_program, "u_text");
+    glGenVertexArrays(1, &impl_->text_vertex_array);
   } catch (...) {
     impl_->release();
     throw;
@@ -297,15 +325,18 @@ void Renderer::draw(const DrawParams& params) {
   glClearDepthf(1.0f);
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
   const auto brightness = static_cast<float>(std::clamp(params.brightness, 0.0, 1.0));
-  // With kLost nothing of the case is drawn, so a stale overlay never sits on the jaw in
-  // the wrong place.
-  if (params.state != TrackingState::kLost && !impl_->objects.empty()) {
+  // With kLost (and kNoCamera) nothing of the case is drawn, so a stale overlay never sits on the
+  // jaw in the wrong place.
+  const bool no_pose =
+      params.state == TrackingState::kLost || params.state == TrackingState::kNoCamera;
+  if (!no_pose && !impl_->objects.empty()) {
     const float case_brightness = params.state == TrackingState::kLowConfidence
                                       ? brightness * static_cast<float>(kLowConfidenceIntensity)
                                       : brightness;
     impl_->draw_case(params.P_display_marker, case_brightness);
   }
   if (params.show_state_indicator) impl_->draw_indicator(params.state, brightness);
+  if (!params.message.empty()) impl_->draw_message(params.message, brightness);
   if (const GLenum error = glGetError(); error != GL_NO_ERROR) {
     throw Error("renderer: drawing failed with GL error " + std::to_string(error));
   }
@@ -375,7 +406,8 @@ void Renderer::Impl::draw_case(const Eigen::Matrix<double, 3, 4>& P, float brigh
 
 void Renderer::Impl::draw_indicator(TrackingState state, float brightness) const {
   if (state == TrackingState::kTracking || !(brightness > 0.0f)) return;
-  const std::array<float, 3>& rgb = state == TrackingState::kLost ? kLostRgb : kLowConfidenceRgb;
+  const std::array<float, 3>& rgb =
+      state == TrackingState::kLowConfidence ? kLowConfidenceRgb : kLostRgb;
   const IndicatorRect rect = indicator_rect(display.height());
   // A scissored clear fills exactly the square's pixels with one flat colour: no geometry
   // or shader of its own, no lighting, and drawn last it stays visible over whatever the
@@ -385,6 +417,68 @@ void Renderer::Impl::draw_indicator(TrackingState state, float brightness) const
   glClearColor(rgb[0] * brightness, rgb[1] * brightness, rgb[2] * brightness, 1.0f);
   glClear(GL_COLOR_BUFFER_BIT);
   glDisable(GL_SCISSOR_TEST);
+}
+
+void Renderer::Impl::draw_message(const std::string& message, float brightness) {
+  if (!(brightness > 0.0f)) return;
+  if (message != text_shown) {
+    // OpenCV's Hershey font, drawn once per new text: the renderer needs no font files
+    // and a message that stays up costs nothing but its quad.
+    const double scale = kMessageHeightShare * display.height() / 22.0;  // 22 px at scale 1
+    const int thickness = 1;
+    std::vector<std::string> lines;
+    for (size_t start = 0;;) {
+      const size_t end = message.find('\n', start);
+      lines.push_back(message.substr(start, end == std::string::npos ? end : end - start));
+      if (end == std::string::npos) break;
+      start = end + 1;
+    }
+    int baseline = 0;
+    const cv::Size letter =
+        cv::getTextSize("Ag", cv::FONT_HERSHEY_SIMPLEX, scale, thickness, &baseline);
+    const int line_height = letter.height + baseline + 2;
+    int width = 1;
+    for (const std::string& line : lines) {
+      width = std::max(
+          width,
+          cv::getTextSize(line, cv::FONT_HERSHEY_SIMPLEX, scale, thickness, &baseline).width);
+    }
+    cv::Mat text(line_height * static_cast<int>(lines.size()), width + 2, CV_8UC1, cv::Scalar(0));
+    for (size_t i = 0; i < lines.size(); ++i) {
+      cv::putText(text, lines[i], {1, static_cast<int>(i) * line_height + letter.height + 1},
+                  cv::FONT_HERSHEY_SIMPLEX, scale, cv::Scalar(255), thickness, cv::LINE_AA);
+    }
+    if (text_texture == 0) glGenTextures(1, &text_texture);
+    glBindTexture(GL_TEXTURE_2D, text_texture);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_R8, text.cols, text.rows, 0, GL_RED, GL_UNSIGNED_BYTE,
+                 text.data);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+    text_shown = message;
+    text_width = text.cols;
+    text_height = text.rows;
+  }
+  // Pixel for pixel at the message's origin; what does not fit is cut at the edge.
+  const IndicatorRect origin = message_origin(display.height());
+  const double w = display.width(), h = display.height();
+  const auto x0 = static_cast<float>(2.0 * origin.column / w - 1.0);
+  const auto x1 = static_cast<float>(2.0 * (origin.column + text_width) / w - 1.0);
+  const auto y_top = static_cast<float>(1.0 - 2.0 * origin.row / h);
+  const auto y_bottom = static_cast<float>(1.0 - 2.0 * (origin.row + text_height) / h);
+  glDisable(GL_DEPTH_TEST);
+  glDisable(GL_BLEND);
+  glUseProgram(text_program);
+  glUniform4f(u_text_rect, x0, y_bottom, x1, y_top);
+  glUniform3f(u_text_rgb, brightness, brightness, brightness);
+  glActiveTexture(GL_TEXTURE0);
+  glBindTexture(GL_TEXTURE_2D, text_texture);
+  glUniform1i(u_text_sampler, 0);
+  glBindVertexArray(text_vertex_array);
+  glDrawArrays(GL_TRIANGLE_STRIP, 0, 4);
+  glBindVertexArray(0);
 }
 
 }  // namespace ostd::overlay

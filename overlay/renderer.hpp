@@ -31,6 +31,7 @@ enum class TrackingState {
   kLowConfidence,  // an ambiguous pose, a large reprojection error, one tiny marker, ...:
                    // the case at kLowConfidenceIntensity, and an amber indicator
   kLost,           // no pose: the case is not drawn, a red indicator is
+  kNoCamera,       // no camera frames at all: as kLost, and DrawParams::message says why
 };
 
 // The case's intensity with kLowConfidence, relative to kTracking. Dimmed rather than
@@ -66,7 +67,16 @@ struct DrawParams {
   double brightness = 1.0;                     // 0..1, multiplies every colour
   // false: no state indicator in any state (e.g. for recording clean pictures).
   bool show_state_indicator = true;
+  // Lines of text ('\n' between them) in white, times brightness, right of the indicator:
+  // e.g. why there is no camera. Drawn into a texture only when the text changes, so
+  // a message that stays costs one quad a frame.
+  std::string message{};
 };
+
+// The message's first line starts here (read_pixels' coordinates), and its letters are
+// about this share of the display's height tall. Exposed for tests.
+IndicatorRect message_origin(int display_height);
+inline constexpr double kMessageHeightShare = 0.045;
 
 class Renderer {
  public:

@@ -6,5 +6,7 @@ namespace ostd::overlay::shaders {
 
 extern const char* const kMeshVert;
 extern const char* const kMeshFrag;
+extern const char* const kTextVert;  // the "no camera" message and other lines of text
+extern const char* const kTextFrag;
 
 }  // namespace ostd::overlay::shaders

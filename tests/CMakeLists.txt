@@ -13,4 +13,5 @@ add_subdirectory(capture)
 add_subdirectory(tracking)
 add_subdirectory(overlay)
 add_subdirectory(e2e)
+add_subdirectory(vm)        # run in the QEMU guest by `make vm-test`, not by ctest
 add_subdirectory(bench)     # `make bench`: figures, never pass/fail

@@ -19,6 +19,7 @@ add_library(ostd_app
 target_link_libraries(ostd_app
   PRIVATE ostd_bench
   PUBLIC ostd_config ostd_calibration ostd_model ostd_capture ostd_tracking ostd_overlay
+         ostd_exposure ostd_controls
          ostd_common ostd_opencv nlohmann_json::nlohmann_json Eigen3::Eigen CLI11::CLI11)
 
 add_executable(ostd main.cpp)

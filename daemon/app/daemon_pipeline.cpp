@@ -1,13 +1,19 @@
 #include "daemon/app/daemon_pipeline.hpp"
 
 #include "daemon/app/output_devices.hpp"
+#include "daemon/common/clock.hpp"
 
 namespace ostd::app {
 
 DaemonPipeline::DaemonPipeline(const Session& session, std::ostream& log)
     : reloader(session.config.calibration_file, session.config.tracking, log,
                session.case_description.markers),
-      source(open_camera(session.config, session.calibration, session.case_description.markers)),
+      devices(session.config, log),
+      exposure(session.config.exposure, exposure::marker_cells(session.config.tracking.dictionary),
+               log),
+      source(open_daemon_camera(session.config, session.calibration,
+                                session.case_description.markers, log,
+                                [this](capture::FrameSource& s) { exposure.on_open(s); })),
       tracker(session.config.tracking, session.calibration.camera, session.calibration.distortion,
               tracking::tracker_options(session.config.tracking), session.case_description.markers),
       display(open_display(session.config.display, session.calibration)),
@@ -25,6 +31,12 @@ LoopOptions loop_options(const config::Config& cfg, DaemonPipeline& pipeline,
   options.filter = cfg.filter;
   options.status = status;
   options.calibration_reloader = &pipeline.reloader;
+  options.poll_devices = [&pipeline] { return pipeline.devices.poll(monotonic_us()); };
+  options.after_tracking = [&pipeline](const capture::Frame& frame,
+                                       const tracking::TrackResult& tracked,
+                                       capture::FrameSource& source) {
+    pipeline.exposure.update(frame, tracked, source);
+  };
   return options;
 }
 

@@ -9,6 +9,8 @@
 #include "daemon/app/frame_loop.hpp"
 #include "daemon/app/session.hpp"
 #include "daemon/capture/frame_source.hpp"
+#include "daemon/controls/device_controls.hpp"
+#include "daemon/exposure/marker_exposure.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
 #include "overlay/display.hpp"
 #include "overlay/renderer.hpp"
@@ -23,6 +25,8 @@ struct DaemonPipeline {
   DaemonPipeline(const Session& session, std::ostream& log);
 
   CalibrationReloader reloader;
+  controls::DeviceControls devices;  // buttons and brightness
+  exposure::ExposureLoop exposure;   // set on every camera the source opens
   std::unique_ptr<capture::FrameSource> source;
   tracking::MarkerTracker tracker;
   std::unique_ptr<overlay::Display> display;

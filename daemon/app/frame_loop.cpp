@@ -1,11 +1,14 @@
 #include "daemon/app/frame_loop.hpp"
 
+#include <algorithm>
 #include <array>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <memory>
 #include <optional>
+#include <string>
 #include <system_error>
 #include <thread>
 #include <utility>
@@ -85,6 +88,17 @@ void print_status(std::ostream& out, double interval_s, const IntervalCounts& n,
   out << line << std::endl;
 }
 
+// What the display says while the camera is down: the reason in capitals on the first
+// line, so it reads at a glance, and which device and how far the recovery is below.
+std::string no_camera_text(const capture::CameraDown& down) {
+  std::string reason = capture::to_string(down.fault);
+  for (char& c : reason) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+  const size_t colon = down.message.find(": ");
+  std::string device = colon == std::string::npos ? down.message : down.message.substr(0, colon);
+  return "NO CAMERA: " + reason + "\n" + device + " - attempt " +
+         std::to_string(std::max(1, down.attempt)) + " of " + std::to_string(down.max_attempts);
+}
+
 }  // namespace
 
 void write_png_atomically(const std::filesystem::path& file, const cv::Mat& rgba) {
@@ -159,18 +173,43 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     const int64_t t_wait = monotonic_us();
     std::optional<capture::Frame> frame = source.next();
     if (!frame) break;  // a finite source is done
+    const double brightness = options.poll_devices ? options.poll_devices() : options.brightness;
+    if (frame->down) {
+      // No picture: the camera is down and its source is opening it again. The display
+      // says why instead of showing nothing, and nothing of the case is drawn.
+      overlay::DrawParams down;
+      down.state = overlay::TrackingState::kNoCamera;
+      down.brightness = brightness;
+      down.message = no_camera_text(*frame->down);
+      renderer.draw(down);
+      display.present();
+      ++summary.no_camera;
+      if (!options.png.empty() && options.png_every > 0 &&
+          summary.no_camera % static_cast<uint64_t>(options.png_every) == 0) {
+        write_png_atomically(options.png, display.read_pixels());
+      }
+      const int64_t now = monotonic_us();
+      if (options.status != nullptr && now - t_status >= status_period_us) {
+        *options.status << "ostd: no camera: " << capture::to_string(frame->down->fault) << " ("
+                        << frame->down->attempt << " of " << frame->down->max_attempts
+                        << " attempts failed)" << std::endl;
+        t_status = now;
+      }
+      continue;
+    }
     stages.wait.add(monotonic_us() - t_wait);
 
     const tracking::TrackResult tracked = tracker->track(frame->gray);
     stages.detect.add(tracked.detect_us);
     stages.pose.add(tracked.pose_us);
+    if (options.after_tracking) options.after_tracking(*frame, tracked, source);
 
     // The filtered pose, predicted to when this frame will be on the display: an optical
     // see-through display shows the real jaw without delay, so the overlay must be drawn
     // where the jaw will be, not where it was at the capture.
     const int64_t t_filter = monotonic_us();
     overlay::DrawParams params;
-    params.brightness = options.brightness;
+    params.brightness = brightness;
     if (tracked.detected) {
       filter.update(tracked.T_cam_marker, frame->t_capture_us);
       const auto shown_at = frame->t_capture_us + static_cast<int64_t>(latency_estimate_us);

@@ -38,6 +38,14 @@ struct LoopOptions {
   // When set, called after every presented frame with the counts so far (the soak
   // benchmark samples the process's memory from it).
   std::function<void(const LoopSummary&)> after_frame;
+  // The box's devices. When set, called once per picture before it is drawn: handles
+  // what the buttons did and returns the overlay's intensity (0..1), which then replaces
+  // `brightness`.
+  std::function<double()> poll_devices;
+  // When set, called with every camera frame and what the tracker found in it (the
+  // exposure loop measures the marker there and sets the source's exposure).
+  std::function<void(const capture::Frame&, const tracking::TrackResult&, capture::FrameSource&)>
+      after_tracking;
 };
 
 struct LoopSummary {
@@ -45,6 +53,7 @@ struct LoopSummary {
   uint64_t tracked = 0;         // frames with a pose drawn (low_confidence included)
   uint64_t low_confidence = 0;  // of them, drawn as unsure (see overlay::TrackingState)
   uint64_t dropped = 0;         // frames the source skipped to stay on the newest one
+  uint64_t no_camera = 0;       // pictures drawn in the "no camera" state (not in frames)
   int64_t latency_p50_us = 0;
   int64_t latency_p99_us = 0;
   double seconds = 0.0;

@@ -1,6 +1,9 @@
 # Frame sources behind one interface (frame_source.hpp); open_source() picks one by URI.
 add_library(ostd_capture STATIC
+  frame_source.cpp
   open_source.cpp
+  reconnecting_source.cpp
+  v4l2_controls.cpp
   v4l2_source.cpp
   images_source.cpp
   video_source.cpp

@@ -11,10 +11,41 @@
 #include <Eigen/Core>
 #include <opencv2/core/mat.hpp>
 
+#include "daemon/common/error.hpp"
 #include "daemon/config/case.hpp"
 #include "daemon/config/config.hpp"
 
 namespace ostd::capture {
+
+class CameraControls;
+
+// Why a live camera gives no frames: what the display says and the journal names.
+enum class CameraFault {
+  kDeviceGone,   // no such device, unplugged, or the driver went away
+  kNoFrames,     // open and streaming, but no frame within the timeout
+  kWrongFormat,  // the device does not offer the configured format or size
+  kFailed,       // any other failure of the device (permission, streaming error, ...)
+};
+const char* to_string(CameraFault fault);
+
+// The error a live source throws; what() names the device and what happened.
+class CameraError : public Error {
+ public:
+  CameraError(CameraFault fault, const std::string& what) : Error(what), fault_(fault) {}
+  CameraFault fault() const { return fault_; }
+
+ private:
+  CameraFault fault_;
+};
+
+// Set on a Frame that carries no picture because the camera is down and its source is
+// waiting to open it again (see ReconnectingSource).
+struct CameraDown {
+  CameraFault fault = CameraFault::kFailed;
+  std::string message;  // the last error, naming the device
+  int attempt = 0;      // reopen attempts so far since the camera was lost
+  int max_attempts = 0;
+};
 
 struct Frame {
   cv::Mat gray;              // CV_8UC1, camera.width × camera.height
@@ -23,6 +54,8 @@ struct Frame {
   // sim: only — the marker→camera transform the frame was rendered with (millimetres);
   // with a marker layout (see open_source), the case frame→camera transform T_cam_case.
   std::optional<Eigen::Matrix4d> T_cam_marker_truth;
+  // Set when there is no picture (gray is empty): the camera is down, and why.
+  std::optional<CameraDown> down{};
 };
 
 class FrameSource {
@@ -40,6 +73,10 @@ class FrameSource {
   // (images:, video:, sim:) returns frames as fast as it is asked, and the frame loop
   // paces it to camera.fps, so a test can also run it flat out.
   virtual bool is_live() const { return false; }
+  // The camera's exposure and gain, for the exposure loop and manual settings; nullptr
+  // when the source has none (images:, video:) or while the camera is down. Valid until
+  // the next call of next().
+  virtual CameraControls* controls() { return nullptr; }
 };
 
 // Opens the source named by a URI (see config::CameraConfig::source). `sim`, `tracking`

@@ -3,6 +3,7 @@
 
 #include "daemon/capture/file_sources.hpp"
 #include "daemon/capture/frame_source.hpp"
+#include "daemon/capture/reconnecting_source.hpp"
 #include "daemon/capture/sim_source.hpp"
 #include "daemon/capture/v4l2_source.hpp"
 #include "daemon/common/error.hpp"
@@ -18,6 +19,15 @@ constexpr std::string_view kAcceptedForms =
   throw Error("camera source \"" + uri + "\": " + why + "; " + std::string(kAcceptedForms));
 }
 
+std::unique_ptr<FrameSource> open_v4l2(const std::string& uri, const config::CameraConfig& cam,
+                                       const V4l2Options& options) {
+  const std::string device = uri.substr(uri.find(':') + 1);
+  // Absolute only: the daemon's working directory is not something a config should
+  // depend on, and udev's /dev/v4l/by-id/... links are absolute too.
+  if (device.empty() || device.front() != '/') bad_uri(uri, "v4l2: needs an absolute device path");
+  return std::make_unique<V4l2Source>(device, cam, options);
+}
+
 }  // namespace
 
 std::unique_ptr<FrameSource> open_source(const std::string& uri, const config::CameraConfig& cam,
@@ -29,12 +39,7 @@ std::unique_ptr<FrameSource> open_source(const std::string& uri, const config::C
   const std::string scheme = uri.substr(0, colon);
   const std::string rest = uri.substr(colon + 1);
 
-  if (scheme == "v4l2") {
-    // Absolute only: the daemon's working directory is not something a config should
-    // depend on, and udev's /dev/v4l/by-id/... links are absolute too.
-    if (rest.empty() || rest.front() != '/') bad_uri(uri, "v4l2: needs an absolute device path");
-    return std::make_unique<V4l2Source>(rest, cam);
-  }
+  if (scheme == "v4l2") return open_v4l2(uri, cam, V4l2Options{});
   if (scheme == "images") {
     if (rest.empty()) bad_uri(uri, "images: needs a directory");
     return std::make_unique<ImagesSource>(uri, rest, cam.loop);
@@ -50,6 +55,24 @@ std::unique_ptr<FrameSource> open_source(const std::string& uri, const config::C
     return std::make_unique<SimSource>(cam, sim, tracking, layout);
   }
   bad_uri(uri, "unknown scheme \"" + scheme + "\"");
+}
+
+std::unique_ptr<FrameSource> open_recovering_source(
+    const std::string& uri, const config::CameraConfig& cam, const config::SimConfig& sim,
+    const config::TrackingConfig& tracking, const std::vector<config::LayoutMarker>& layout,
+    const ReconnectOptions& options, std::ostream& log,
+    const std::function<void(FrameSource&)>& on_open) {
+  // Only a device can come back; a recorded or simulated source that fails is an input
+  // error, reported at once.
+  if (!uri.starts_with("v4l2:")) {
+    std::unique_ptr<FrameSource> source = open_source(uri, cam, sim, tracking, layout);
+    if (on_open) on_open(*source);
+    return source;
+  }
+  V4l2Options v4l2;
+  v4l2.timeout_ms = options.frame_timeout_ms;
+  return std::make_unique<ReconnectingSource>(
+      uri, [=] { return open_v4l2(uri, cam, v4l2); }, options, log, on_open);
 }
 
 }  // namespace ostd::capture

@@ -1,5 +1,6 @@
 #include "daemon/capture/sim_source.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <numbers>
@@ -110,6 +111,9 @@ std::optional<Frame> SimSource::next() {
   if (!pose) return std::nullopt;
 
   scene_.render(*pose, radiance_);
+  // The light the exposure lets in, before the sensor's noise; the gain after it.
+  const double light = controls_.exposure_us_ / kNominalExposureUs;
+  if (light != 1.0) radiance_.convertTo(radiance_, -1, light);
   const cv::Mat* img = &radiance_;
   if (sim_.blur_sigma_px > 0) {
     cv::GaussianBlur(radiance_, blurred_, cv::Size(), sim_.blur_sigma_px, sim_.blur_sigma_px,
@@ -123,7 +127,7 @@ std::optional<Frame> SimSource::next() {
     img = &blurred_;
   }
   Frame f;
-  img->convertTo(f.gray, CV_8U);  // rounds to nearest and clamps to 0..255
+  img->convertTo(f.gray, CV_8U, controls_.gain_);  // rounds to nearest, clamps to 0..255
   f.t_capture_us = monotonic_us();
   f.sequence = frames_++;
   f.T_cam_marker_truth = *pose;
@@ -149,6 +153,26 @@ std::string SimSource::describe() const {
        (loop_ ? ", looping" : "") + ", noise " + fmt(sim_.noise_sigma) + ", blur " +
        fmt(sim_.blur_sigma_px) + " px";
   return d;
+}
+
+std::optional<ControlRange> SimSource::Controls::exposure_us() const {
+  return ControlRange{100, 100000, 1, exposure_us_};
+}
+
+std::optional<ControlRange> SimSource::Controls::gain() const {
+  return ControlRange{1, 16, 0.01, gain_};
+}
+
+void SimSource::Controls::set_exposure_us(double us) {
+  exposure_us_ = std::clamp(us, 100.0, 100000.0);
+}
+
+void SimSource::Controls::set_gain(double value) {
+  gain_ = std::clamp(value, 1.0, 16.0);
+}
+
+std::string SimSource::Controls::describe() const {
+  return "exposure 100..100000 us, gain 1..16 (simulated)";
 }
 
 }  // namespace ostd::capture

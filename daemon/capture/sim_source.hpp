@@ -12,6 +12,7 @@
 #include <Eigen/Core>
 #include <opencv2/core/mat.hpp>
 
+#include "daemon/capture/camera_controls.hpp"
 #include "daemon/capture/frame_source.hpp"
 #include "daemon/capture/sim_scene.hpp"
 #include "daemon/config/case.hpp"
@@ -36,6 +37,10 @@ Eigen::Matrix4d sim_marker_pose(const config::SimConfig& sim, int table_step);
 //            zero position between sweeps is held F frames like every other.
 //  static:   position 0 always; also ends after F·(4S + 1) frames unless camera.loop, so
 //            both paths are finite by default as images: and video: are.
+//
+// Its camera has an exposure time and a gain (controls()): sim.exposure is the scene's
+// brightness at kNominalExposureUs and gain 1; a longer exposure scales the light before
+// the sensor noise, a gain scales light and noise together, as a sensor's do.
 class SimSource final : public FrameSource {
  public:
   // Throws ostd::Error naming the bad [sim] or [tracking] value, or the layout marker
@@ -47,6 +52,9 @@ class SimSource final : public FrameSource {
 
   std::optional<Frame> next() override;
   std::string describe() const override;
+  CameraControls* controls() override { return &controls_; }
+
+  static constexpr double kNominalExposureUs = 10000;
 
   // The pose frame n is (or would be) rendered with, T_cam_marker or with a layout
   // T_cam_case (also Frame::T_cam_marker_truth); std::nullopt past a finite path.
@@ -63,6 +71,18 @@ class SimSource final : public FrameSource {
   std::vector<int> positions_;  // table step per path position
   uint64_t frames_ = 0;         // frames produced so far
   SimScene scene_;
+  // Exposure 100 µs to 100 ms, gain 1 to 16.
+  class Controls final : public CameraControls {
+   public:
+    std::optional<ControlRange> exposure_us() const override;
+    std::optional<ControlRange> gain() const override;
+    void set_exposure_us(double us) override;
+    void set_gain(double value) override;
+    std::string describe() const override;
+
+    double exposure_us_ = kNominalExposureUs;
+    double gain_ = 1.0;
+  } controls_;
   // Reused between frames: the frame's own Mat is new each time because its consumer
   // may keep it.
   cv::Mat radiance_, blurred_, noise_;

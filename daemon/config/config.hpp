@@ -17,7 +17,7 @@ struct CameraConfig {
   int width = 640;                    // pixels
   int height = 480;                   // pixels
   double fps = 30.0;                  // requested frame rate (v4l2), pacing of sim/images/video
-  std::string pixel_format = "YUYV";  // YUYV | MJPEG | GREY (v4l2 only)
+  std::string pixel_format = "YUYV";  // YUYV | UYVY | GREY | NV12 | YU12 | MJPEG (v4l2 only)
   bool loop = false;                  // images:/video: start again at the end
 
   bool operator==(const CameraConfig&) const = default;
@@ -94,6 +94,63 @@ struct RunConfig {
   bool operator==(const RunConfig&) const = default;
 };
 
+// ---------------------------------------------------------------------------------------
+// The box's devices: camera recovery, exposure, buttons and brightness.
+
+// [recovery] — a live camera (v4l2:) that is lost: reopened with a growing interval,
+// and the daemon exits non-zero after `attempts` attempts in a row without a frame.
+struct RecoveryConfig {
+  int attempts = 10;
+  std::array<double, 2> interval_s = {0.5, 5.0};  // first wait, doubled up to the second
+  int timeout_ms = 0;  // no frame this long: stopped; 0 = the larger of 2 s and 3 frames
+
+  bool operator==(const RecoveryConfig&) const = default;
+};
+
+// [exposure] — the camera's exposure time and gain.
+struct ExposureConfig {
+  // "marker": ostd's loop keeps the marker's white below saturation and its black above
+  // the noise floor, measured on the marker; "manual": exposure_us and gain as given;
+  // "camera": the camera's own automatic exposure, untouched.
+  std::string mode = "marker";
+  double exposure_us = 0;          // manual, and where the loop starts; 0 = as the camera is
+  double gain = 0;                 // device units (see ostd's log); 0 = as the camera is
+  double max_exposure_us = 20000;  // the loop exposes no longer (motion blur)
+  double white_target = 200;       // grey level the loop brings the marker's white to
+  double white_limit = 245;        // a white above this (or clipping) is darkened
+  double noise_floor = 12;         // a black below this is brightened, if the white allows
+
+  bool operator==(const ExposureConfig&) const = default;
+};
+
+// [buttons] — GPIO buttons through the GPIO character device (libgpiod). A line is
+// named by its name ("BRIGHTNESS_UP") or as "CHIP:OFFSET" (chip as "gpiochip0", its
+// label, or a /dev path); "" means the box has no such button.
+struct ButtonsConfig {
+  std::string brightness_up;     // a press: one step brighter
+  std::string brightness_down;   // a press: one step darker
+  std::string recalibrate;       // a long press starts (or cancels) recalibration
+  bool active_low = true;        // pressed reads 0 (a button to ground with a pull-up)
+  std::string bias = "pull-up";  // pull-up | pull-down | disabled | as-is
+  int debounce_ms = 20;
+  int long_press_ms = 1000;
+
+  bool operator==(const ButtonsConfig&) const = default;
+};
+
+// [brightness] — the microdisplay's brightness in steps.
+struct BrightnessConfig {
+  int steps = 10;  // levels 1..steps; the overlay or backlight at level/steps
+  // "none": the overlay's intensity; "auto": the one device of /sys/class/backlight if
+  // there is exactly one, else the overlay; or the name of a device there.
+  std::string backlight = "none";
+  // Where the level is kept across restarts; "" = $STATE_DIRECTORY (systemd's
+  // StateDirectory=) when set, else it is not kept.
+  std::filesystem::path state_dir;
+
+  bool operator==(const BrightnessConfig&) const = default;
+};
+
 struct Config {
   std::filesystem::path file;  // the file this was read from (for messages)
   CameraConfig camera;
@@ -102,6 +159,10 @@ struct Config {
   DisplayConfig display;
   SimConfig sim;
   RunConfig run;
+  RecoveryConfig recovery;
+  ExposureConfig exposure;
+  ButtonsConfig buttons;
+  BrightnessConfig brightness;
   // [calibration] file and [case] file; relative paths in the TOML resolve against the
   // config file's folder, and are stored here already resolved.
   std::filesystem::path calibration_file = "calibration/paper-device.yaml";

@@ -35,7 +35,8 @@ namespace {
 // Tables of allowed values. Each is the single place to extend when a back-end arrives.
 
 constexpr std::string_view kSources = "sim:, v4l2:/dev/videoN, images:DIR or video:FILE";
-constexpr auto kPixelFormats = std::to_array<std::string_view>({"YUYV", "MJPEG", "GREY"});
+constexpr auto kPixelFormats =
+    std::to_array<std::string_view>({"YUYV", "UYVY", "GREY", "NV12", "YU12", "MJPEG"});
 constexpr auto kDisplayBackends = std::to_array<std::string_view>({"offscreen"});
 constexpr auto kSimPaths = std::to_array<std::string_view>({"xy-table", "static"});
 
@@ -724,6 +725,120 @@ void read_run(Checker& c, TableReader t, RunConfig& run) {
   t.finish();
 }
 
+// ---------------------------------------------------------------------------------------
+// The box's devices (issue 10): [recovery], [exposure], [buttons], [brightness]. Kept
+// together so that the device keys are found, and moved, in one place.
+
+constexpr auto kExposureModes = std::to_array<std::string_view>({"marker", "manual", "camera"});
+constexpr auto kBiases =
+    std::to_array<std::string_view>({"pull-up", "pull-down", "disabled", "as-is"});
+
+void read_recovery(Checker& c, TableReader t, RecoveryConfig& recovery) {
+  t.field("attempts", [&](const toml::node& n, const std::string& key) {
+    set(recovery.attempts, c.integer(n, key, from_to(1, 1000)));
+  });
+  t.field("interval_s", [&](const toml::node& n, const std::string& key) {
+    const auto v =
+        c.numbers<2>(n, key, {above_to(0, 3600), above_to(0, 3600)}, {"first", "longest"});
+    if (v && (*v)[1] < (*v)[0]) {
+      c.expected(n, key, "[first, longest] with longest >= first");
+      return;
+    }
+    set(recovery.interval_s, v);
+  });
+  t.field("timeout_ms", [&](const toml::node& n, const std::string& key) {
+    set(recovery.timeout_ms, c.integer(n, key, from_to(0, 600000), "0 = automatic"));
+  });
+  t.finish();
+}
+
+void read_exposure(Checker& c, TableReader t, ExposureConfig& exposure) {
+  t.field("mode", [&](const toml::node& n, const std::string& key) {
+    set(exposure.mode, c.one_of(n, key, kExposureModes));
+  });
+  t.field("exposure_us", [&](const toml::node& n, const std::string& key) {
+    set(exposure.exposure_us, c.number(n, key, from_to(0, 10e6), "0 = as the camera is"));
+  });
+  t.field("gain", [&](const toml::node& n, const std::string& key) {
+    set(exposure.gain, c.number(n, key, at_least(0), "0 = as the camera is"));
+  });
+  t.field("max_exposure_us", [&](const toml::node& n, const std::string& key) {
+    set(exposure.max_exposure_us, c.number(n, key, above_to(0, 10e6)));
+  });
+  t.field("white_target", [&](const toml::node& n, const std::string& key) {
+    set(exposure.white_target, c.number(n, key, between(0, 255)));
+  });
+  t.field("white_limit", [&](const toml::node& n, const std::string& key) {
+    set(exposure.white_limit, c.number(n, key, above_to(0, 255)));
+  });
+  t.field("noise_floor", [&](const toml::node& n, const std::string& key) {
+    set(exposure.noise_floor, c.number(n, key, from_to(0, 128)));
+  });
+  t.finish();
+  if (exposure.white_target >= exposure.white_limit) {
+    c.report(0, "exposure.white_target",
+             "must be below exposure.white_limit (" + shortest(exposure.white_limit) + ")");
+  }
+}
+
+void read_buttons(Checker& c, TableReader t, ButtonsConfig& buttons) {
+  constexpr std::string_view kLine =
+      "a GPIO line name, or CHIP:OFFSET like \"gpiochip0:17\" (\"\" = no button)";
+  for (auto [leaf, out] : {std::pair{"brightness_up", &buttons.brightness_up},
+                           std::pair{"brightness_down", &buttons.brightness_down},
+                           std::pair{"recalibrate", &buttons.recalibrate}}) {
+    t.field(leaf, [&, out = out](const toml::node& n, const std::string& key) {
+      set(*out, c.string(n, key, kLine));
+    });
+  }
+  t.field("active_low", [&](const toml::node& n, const std::string& key) {
+    set(buttons.active_low, c.boolean(n, key));
+  });
+  t.field("bias", [&](const toml::node& n, const std::string& key) {
+    set(buttons.bias, c.one_of(n, key, kBiases));
+  });
+  t.field("debounce_ms", [&](const toml::node& n, const std::string& key) {
+    set(buttons.debounce_ms, c.integer(n, key, from_to(0, 1000)));
+  });
+  t.field("long_press_ms", [&](const toml::node& n, const std::string& key) {
+    set(buttons.long_press_ms, c.integer(n, key, from_to(100, 10000)));
+  });
+  t.finish();
+}
+
+void read_brightness(Checker& c, TableReader t, BrightnessConfig& brightness) {
+  t.field("steps", [&](const toml::node& n, const std::string& key) {
+    set(brightness.steps, c.integer(n, key, from_to(1, 100)));
+  });
+  t.field("backlight", [&](const toml::node& n, const std::string& key) {
+    const auto s = c.non_empty_string(
+        n, key, "\"none\", \"auto\" or the name of a device in /sys/class/backlight");
+    if (s && s->find('/') != std::string::npos) {
+      c.expected(n, key, "a device name in /sys/class/backlight, not a path");
+      return;
+    }
+    set(brightness.backlight, s);
+  });
+  t.field("state_dir", [&](const toml::node& n, const std::string& key) {
+    // Kept as written: an absolute folder of the box (a relative one would depend on the
+    // daemon's working directory).
+    const auto s = c.string(n, key, "an absolute folder (\"\" = $STATE_DIRECTORY)");
+    if (s && !s->empty() && !fs::path(*s).is_absolute()) {
+      c.expected(n, key, "an absolute folder (\"\" = $STATE_DIRECTORY)");
+      return;
+    }
+    set(brightness.state_dir, s);
+  });
+  t.finish();
+}
+
+void read_devices(Checker& c, TableReader& top, Config& config) {
+  read_recovery(c, TableReader(c, top.table("recovery"), "recovery"), config.recovery);
+  read_exposure(c, TableReader(c, top.table("exposure"), "exposure"), config.exposure);
+  read_buttons(c, TableReader(c, top.table("buttons"), "buttons"), config.buttons);
+  read_brightness(c, TableReader(c, top.table("brightness"), "brightness"), config.brightness);
+}
+
 Config read_config(Checker& c, const toml::table& root) {
   Config config;
   config.file = c.file();
@@ -746,6 +861,7 @@ Config read_config(Checker& c, const toml::table& root) {
   read_display(c, TableReader(c, top.table("display"), "display"), config.display);
   read_sim(c, TableReader(c, top.table("sim"), "sim"), config.sim);
   read_run(c, TableReader(c, top.table("run"), "run"), config.run);
+  read_devices(c, top, config);
   top.finish();
   return config;
 }

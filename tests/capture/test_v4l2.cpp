@@ -52,7 +52,8 @@ TEST(V4l2Source, UnknownPixelFormatIsRefusedBeforeOpening) {
   config::CameraConfig cam;
   cam.pixel_format = "RGB3";
   EXPECT_EQ(open_error("v4l2:/dev/null", cam),
-            "v4l2:/dev/null: unknown pixel_format \"RGB3\"; expected YUYV, MJPEG or GREY");
+            "v4l2:/dev/null: unknown pixel_format \"RGB3\"; expected YUYV, UYVY, GREY, NV12, YU12 "
+            "or MJPEG");
 }
 
 }  // namespace

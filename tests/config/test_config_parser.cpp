@@ -242,7 +242,7 @@ TEST(ConfigErrors, UnknownTable) {
             "test.toml:1: camra: unknown table; did you mean camera?");
   EXPECT_EQ(only_problem("[network]\nport = 1\n"),
             "test.toml:1: network: unknown table; allowed at the top level: calibration, case, "
-            "camera, tracking, filter, display, sim, run");
+            "camera, tracking, filter, display, sim, run, recovery, exposure, buttons, brightness");
   EXPECT_EQ(only_problem("[camera.extra]\n"),
             "test.toml:1: camera.extra: unknown table; "
             "allowed here: source, width, height, fps, "
@@ -336,9 +336,11 @@ INSTANTIATE_TEST_SUITE_P(
                        "test.toml:2: sim.distortion[2]: expected a finite number (p1), got nan"}));
 
 TEST(ConfigErrors, BadEnumListsTheAllowedValues) {
-  EXPECT_EQ(only_problem("[camera]\npixel_format = \"yuyv\"\n"),
-            "test.toml:2: camera.pixel_format: expected one of YUYV, MJPEG, GREY, got \"yuyv\" "
-            "(did you mean \"YUYV\"?)");
+  EXPECT_EQ(
+      only_problem("[camera]\npixel_format = \"yuyv\"\n"),
+      "test.toml:2: camera.pixel_format: expected one of YUYV, UYVY, GREY, NV12, YU12, MJPEG, "
+      "got \"yuyv\" "
+      "(did you mean \"YUYV\"?)");
   EXPECT_EQ(only_problem("[display]\nbackend = \"wayland\"\n"),
             "test.toml:2: display.backend: expected one of offscreen, got \"wayland\"");
   EXPECT_EQ(only_problem("[sim]\npath = \"circle\"\n"),

@@ -253,7 +253,8 @@ TEST_F(Cli, CorruptConfigNamesFileAndLine) {
 }
 
 TEST_F(Cli, MissingCameraDeviceIsAClearError) {
-  const fs::path config = write("ostd.toml", test_config());
+  // One attempt: the daemon gives up at once instead of waiting for the device to appear.
+  const fs::path config = write("ostd.toml", test_config("[recovery]\nattempts = 1\n"));
   const ProcessResult r = run_ostd(
       {"run", "--config", config.string(), "--input", "v4l2:/dev/video99", "--frames", "1"});
   EXPECT_EQ(r.status, 1);

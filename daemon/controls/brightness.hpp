@@ -1,0 +1,49 @@
+#pragma once
+// The microdisplay's brightness in steps. Where the board has a backlight device (the
+// kernel's backlight class, /sys/class/backlight/NAME) the level sets its brightness
+// and the overlay is drawn at full intensity; elsewhere the overlay's intensity is the
+// brightness. The level is kept in the state folder, so the wearer's choice survives a
+// restart and a power cut (written to a temporary file, flushed and renamed).
+#include <filesystem>
+#include <optional>
+#include <ostream>
+#include <string>
+
+#include "daemon/config/config.hpp"
+
+namespace ostd::controls {
+
+class Brightness {
+ public:
+  // `initial_share` (display.brightness, 0..1) is the start when no level was kept.
+  // `backlight_class` is where backlight devices are (the kernel's, unless a test says).
+  // Throws ostd::Error when brightness.backlight names a device that is not there.
+  Brightness(const config::BrightnessConfig& config, double initial_share, std::ostream& log,
+             std::filesystem::path backlight_class = "/sys/class/backlight");
+
+  int level() const { return level_; }  // 1..steps
+  int steps() const { return steps_; }
+  // One step up (+1) or down (-1), within 1..steps; applied and kept at once.
+  void step(int delta);
+  // What the overlay is drawn with: level/steps without a backlight, 1 with one.
+  double overlay_intensity() const;
+  // The backlight device in use, if any (e.g. /sys/class/backlight/arcxcnn_bl).
+  const std::optional<std::filesystem::path>& backlight() const { return backlight_; }
+  std::string describe() const;
+
+ private:
+  void apply();
+  void save() const;
+
+  int steps_;
+  int level_ = 1;
+  // What is lit: display.brightness exactly as configured until a level is kept or a
+  // button changes it, then level/steps.
+  double share_ = 1.0;
+  std::ostream& log_;
+  std::optional<std::filesystem::path> backlight_;
+  long max_brightness_ = 0;
+  std::optional<std::filesystem::path> state_file_;
+};
+
+}  // namespace ostd::controls
