@@ -11,6 +11,8 @@ add_subdirectory(calibration)
 add_subdirectory(config)
 add_subdirectory(capture)
 add_subdirectory(tracking)
+add_subdirectory(exposure)
+add_subdirectory(controls)
 add_subdirectory(overlay)
 add_subdirectory(e2e)
 add_subdirectory(vm)        # run in the QEMU guest by `make vm-test`, not by ctest

@@ -3,6 +3,7 @@ add_executable(test_capture
   test_sim.cpp
   test_file_sources.cpp
   test_v4l2.cpp
+  test_reconnecting_source.cpp
 )
 target_link_libraries(test_capture PRIVATE ostd_capture GTest::gtest_main)
 # The prefix lets `ctest -R capture` select this module's tests.

@@ -5,6 +5,7 @@ add_executable(test_overlay
   test_mesh_loader.cpp
   test_projection.cpp
   test_render.cpp
+  test_no_camera.cpp
   test_example_case.cpp)
 target_link_libraries(test_overlay PRIVATE ostd_overlay tomlplusplus::tomlplusplus GTest::gtest_main)
 target_compile_definitions(test_overlay PRIVATE

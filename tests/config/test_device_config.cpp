@@ -1,0 +1,105 @@
+// The device tables of the config: [recovery], [exposure], [buttons], [brightness] read
+// into their structs, and each kind of mistake named with its line and what was expected.
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "daemon/config/config_parser.hpp"
+
+namespace ostd::config {
+namespace {
+
+std::vector<std::string> problems(std::string_view text) {
+  std::vector<std::string> out;
+  for (const Diagnostic& d : parse_config_text(text, "box.toml").problems) {
+    out.push_back(d.to_string());
+  }
+  return out;
+}
+
+TEST(DeviceConfig, ReadsEveryDeviceTable) {
+  const Parsed<Config> p = parse_config_text(R"(
+    [recovery]
+    attempts = 3
+    interval_s = [0.25, 8]
+    timeout_ms = 1500
+    [exposure]
+    mode = "manual"
+    exposure_us = 8000
+    gain = 4
+    max_exposure_us = 12000
+    white_target = 190
+    white_limit = 240
+    noise_floor = 8
+    [buttons]
+    brightness_up = "BRIGHTNESS_UP"
+    brightness_down = "gpiochip0:1"
+    recalibrate = "pinctrl-bcm2711:22"
+    active_low = false
+    bias = "pull-down"
+    debounce_ms = 5
+    long_press_ms = 1500
+    [brightness]
+    steps = 8
+    backlight = "auto"
+    state_dir = "/var/lib/ostd"
+  )",
+                                             "box.toml");
+  ASSERT_TRUE(p.value) << (p.problems.empty() ? "" : p.problems.front().to_string());
+  const Config& c = *p.value;
+  EXPECT_EQ(c.recovery.attempts, 3);
+  EXPECT_EQ(c.recovery.interval_s, (std::array<double, 2>{0.25, 8}));
+  EXPECT_EQ(c.recovery.timeout_ms, 1500);
+  EXPECT_EQ(c.exposure.mode, "manual");
+  EXPECT_EQ(c.exposure.exposure_us, 8000);
+  EXPECT_EQ(c.exposure.gain, 4);
+  EXPECT_EQ(c.exposure.max_exposure_us, 12000);
+  EXPECT_EQ(c.exposure.white_target, 190);
+  EXPECT_EQ(c.exposure.white_limit, 240);
+  EXPECT_EQ(c.exposure.noise_floor, 8);
+  EXPECT_EQ(c.buttons.brightness_up, "BRIGHTNESS_UP");
+  EXPECT_EQ(c.buttons.brightness_down, "gpiochip0:1");
+  EXPECT_EQ(c.buttons.recalibrate, "pinctrl-bcm2711:22");
+  EXPECT_FALSE(c.buttons.active_low);
+  EXPECT_EQ(c.buttons.bias, "pull-down");
+  EXPECT_EQ(c.buttons.debounce_ms, 5);
+  EXPECT_EQ(c.buttons.long_press_ms, 1500);
+  EXPECT_EQ(c.brightness.steps, 8);
+  EXPECT_EQ(c.brightness.backlight, "auto");
+  EXPECT_EQ(c.brightness.state_dir, "/var/lib/ostd");
+}
+
+TEST(DeviceConfig, EachMistakeIsNamedWithItsLine) {
+  EXPECT_EQ(problems("[recovery]\nattempts = 0\n"),
+            std::vector<std::string>{"box.toml:2: recovery.attempts: expected an integer from 1 to "
+                                     "1000, got 0"});
+  EXPECT_EQ(problems("[recovery]\ninterval_s = [5, 1]\n"),
+            std::vector<std::string>{"box.toml:2: recovery.interval_s: expected [first, longest] "
+                                     "with longest >= first, got [5, 1]"});
+  EXPECT_EQ(problems("[exposure]\nmode = \"auto\"\n"),
+            std::vector<std::string>{"box.toml:2: exposure.mode: expected one of marker, manual, "
+                                     "camera, got \"auto\""});
+  EXPECT_EQ(problems("[exposure]\nwhite_target = 250\n"),
+            std::vector<std::string>{"box.toml: exposure.white_target: must be below "
+                                     "exposure.white_limit (245)"});
+  EXPECT_EQ(
+      problems("[buttons]\nbias = \"pullup\"\n"),
+      std::vector<std::string>{"box.toml:2: buttons.bias: expected one of pull-up, pull-down, "
+                               "disabled, as-is, got \"pullup\" (did you mean \"pull-up\"?)"});
+  EXPECT_EQ(problems("[buttons]\nrecalibrate = 17\n").size(), 1u);
+  EXPECT_EQ(problems("[brightness]\nbacklight = \"/sys/class/backlight/x\"\n"),
+            std::vector<std::string>{"box.toml:2: brightness.backlight: expected a device name in "
+                                     "/sys/class/backlight, not a path, got "
+                                     "\"/sys/class/backlight/x\""});
+  EXPECT_EQ(
+      problems("[brightness]\nstate_dir = \"state\"\n"),
+      std::vector<std::string>{"box.toml:2: brightness.state_dir: expected an absolute folder "
+                               "(\"\" = $STATE_DIRECTORY), got \"state\""});
+  EXPECT_EQ(problems("[buttons]\nlong_press = 2\n"),
+            std::vector<std::string>{"box.toml:2: buttons.long_press: unknown key; did you mean "
+                                     "buttons.long_press_ms?"});
+}
+
+}  // namespace
+}  // namespace ostd::config
