@@ -73,8 +73,8 @@ void ReconnectingSource::failed(bool was_up) {
   }
   const double wait = interval_s(attempt_ + 1);
   log_ << "ostd: camera " << (was_up ? "lost" : "down") << ": " << to_string(fault_) << ": "
-       << message_ << "; trying again in " << seconds(wait) << " (" << attempt_ << " of "
-       << options_.attempts << " attempts failed)" << std::endl;
+       << message_ << "; attempt " << attempt_ + 1 << " of " << options_.attempts << " in "
+       << seconds(wait) << std::endl;
   next_try_us_ = monotonic_us() + static_cast<int64_t>(wait * 1e6);
 }
 

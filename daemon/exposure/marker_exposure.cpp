@@ -30,8 +30,11 @@ constexpr double kDimShare = 0.85;
 constexpr double kMinChange = 0.05;
 constexpr double kMaxFactor = 4.0;
 // Frames after a change before measuring again: a camera applies a new exposure one or
-// two frames later, and a frame taken before would be corrected twice.
+// two frames later, and a frame taken before would be corrected twice. Counted in
+// frames handed out and, since the loop may see only every few frames the camera takes,
+// in frame intervals of capture time too.
 constexpr int kSettleFrames = 2;
+constexpr double kSettleIntervals = 3.0;
 // At most one journal line per this many microseconds about the loop's corrections.
 constexpr int64_t kLogPeriodUs = 2000000;
 
@@ -153,17 +156,22 @@ void ExposureLoop::on_open(capture::FrameSource& source) {
        << (controls->exposure_us() && controls->gain() ? ", " : "")
        << (controls->gain() ? "gain " + number(gain_) : std::string()) << std::endl;
   settle_frames_ = kSettleFrames;
+  changed_us_ = monotonic_us();
 }
 
 void ExposureLoop::update(const capture::Frame& frame, const tracking::TrackResult& tracked,
                           capture::FrameSource& source) {
+  if (last_capture_us_ > 0 && frame.t_capture_us > last_capture_us_) {
+    const auto dt = static_cast<double>(frame.t_capture_us - last_capture_us_);
+    frame_interval_us_ += 0.1 * (std::min(dt, 1e6) - frame_interval_us_);
+  }
+  last_capture_us_ = frame.t_capture_us;
   if (!tracked.detected) return;  // nothing to measure: hold the settings
   levels_ = measure_marker(frame.gray, tracked.corners, cells_);
   if (config_.mode != "marker" || !levels_) return;
-  if (settle_frames_ > 0) {
-    --settle_frames_;
-    return;
-  }
+  if (settle_frames_ > 0) --settle_frames_;
+  const auto settle_us = static_cast<int64_t>(kSettleIntervals * frame_interval_us_);
+  if (settle_frames_ > 0 || frame.t_capture_us < changed_us_ + settle_us) return;
   capture::CameraControls* controls = source.controls();
   if (controls == nullptr) return;
 
@@ -233,6 +241,7 @@ void ExposureLoop::apply(capture::CameraControls& controls, double factor) {
   ++changes_;
   settle_frames_ = kSettleFrames;
   const int64_t now = monotonic_us();
+  changed_us_ = now;
   if (now - last_log_us_ >= kLogPeriodUs) {
     last_log_us_ = now;
     log_ << "ostd: exposure: marker white " << number(levels_->white) << " black "

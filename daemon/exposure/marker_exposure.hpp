@@ -71,8 +71,13 @@ class ExposureLoop {
   std::optional<MarkerLevels> levels_;
   double exposure_us_ = 0;
   double gain_ = 0;
-  double base_gain_ = 0;   // the gain the loop does not go below while it can expose longer
-  int settle_frames_ = 0;  // frames to skip after a change, until the camera applies it
+  double base_gain_ = 0;  // the gain the loop does not go below while it can expose longer
+  // After a change, frames are skipped until the camera can have applied it: at least
+  // kSettleFrames of them, and only frames captured a few frame intervals after it.
+  int settle_frames_ = 0;
+  int64_t changed_us_ = 0;
+  int64_t last_capture_us_ = 0;
+  double frame_interval_us_ = 33333;  // running estimate from the capture timestamps
   bool warned_no_controls_ = false;
   int64_t last_log_us_ = 0;
   uint64_t changes_ = 0;

@@ -93,7 +93,7 @@ TEST_F(Reconnect, ALostCameraGivesFramesThatSayWhyUntilItIsBack) {
   EXPECT_EQ(s->dropped(), 4u) << "the closed camera's drops are kept";
   const std::string log = log_.str();
   EXPECT_NE(log.find("ostd: camera lost: no frames: v4l2:/dev/video0: scripted failure; "
-                     "trying again in"),
+                     "attempt 1 of 3 in"),
             std::string::npos)
       << log;
   EXPECT_NE(log.find("ostd: camera back: scripted camera ("), std::string::npos) << log;
@@ -119,8 +119,12 @@ TEST_F(Reconnect, FailedAttemptsAreBoundedThenItThrowsWithTheLastReason) {
   }
   EXPECT_EQ(opens_, 4) << "the first open, then three attempts";
   const std::string log = log_.str();
-  EXPECT_NE(log.find("(1 of 3 attempts failed)"), std::string::npos) << log;
-  EXPECT_NE(log.find("(2 of 3 attempts failed)"), std::string::npos) << log;
+  EXPECT_NE(log.find("ostd: camera lost: device gone: v4l2:/dev/video0: scripted failure; "
+                     "attempt 1 of 3 in"),
+            std::string::npos)
+      << log;
+  EXPECT_NE(log.find("; attempt 2 of 3 in"), std::string::npos) << log;
+  EXPECT_NE(log.find("; attempt 3 of 3 in"), std::string::npos) << log;
 }
 
 TEST_F(Reconnect, ACameraThatFailsBeforeItsFirstFrameCountsAsAFailedAttempt) {

@@ -29,7 +29,16 @@ for name in BRIGHTNESS_UP BRIGHTNESS_DOWN RECALIBRATE; do
   n=$((n + 1))
 done
 echo 1 >"$sim/live" || die "gpio-sim live"
-ls -l /dev/video* /dev/gpiochip* 2>&1
+step "binding a backlight: arcxcnn_bl (built by prepare-kernel.sh) on i2c-stub at 0x5a"
+kmod i2c-stub chip_addr=0x5a || die "modprobe i2c-stub"
+kmod i2c-dev || die "modprobe i2c-dev"
+kmod arcxcnn_bl || die "modprobe arcxcnn_bl"
+for bus in /sys/bus/i2c/devices/i2c-*; do
+  if [ "$(cat "$bus/name")" = "SMBus stub driver" ]; then
+    echo "arc2c0608 0x5a" >"$bus/new_device" || die "instantiating the backlight on $bus"
+  fi
+done
+ls -l /dev/video* /dev/gpiochip* /sys/class/backlight/ 2>&1
 
 step "running the device tests"
 "$build/bin/test_vm_devices" --gtest_output="xml:$out/test_vm_devices.xml" --gtest_color=no

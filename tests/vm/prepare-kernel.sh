@@ -40,7 +40,7 @@ kver="$abi-amd64"
 dir="$cache/$kver"
 # The recipe is part of the key: a change to this script or to the module sources'
 # patch rebuilds the folder instead of using what an older recipe made.
-recipe=$(cat "$0" "$here/gpio-sim.Kbuild" | sha256sum | cut -c1-16)
+recipe=$(cat "$0" "$here/gpio-sim.Kbuild" "$here/backlight.Kbuild" | sha256sum | cut -c1-16)
 if [ -e "$dir/.ready-$recipe" ]; then
   echo "$dir"
   exit 0
@@ -78,10 +78,11 @@ headers="$dir/root/usr/src/linux-headers-$kver"
 sed -i "s#^include /usr/src/#include $dir/root/usr/src/#" "$headers/Makefile"
 
 # From the kernel source only the files of the modules Debian does not build.
-log "unpacking the gpio-sim sources from linux-source-6.12"
+log "unpacking the gpio-sim and backlight sources from linux-source-6.12"
 dpkg-deb --fsys-tarfile "$src_deb" | tar -xO --wildcards './usr/src/linux-source-6.12.tar.xz' |
   tar -xJ -C "$dir/src" --strip-components=1 \
-    linux-source-6.12/drivers/gpio/gpio-sim.c linux-source-6.12/kernel/irq/irq_sim.c
+    linux-source-6.12/drivers/gpio/gpio-sim.c linux-source-6.12/kernel/irq/irq_sim.c \
+    linux-source-6.12/drivers/video/backlight/arcxcnn_bl.c
 
 # gpio-sim needs the interrupt simulator, which Debian's kernel leaves out too; both go
 # into one module. irq_to_desc() is not exported to modules: generic_handle_irq_safe()
@@ -99,6 +100,17 @@ log "building gpio-sim.ko"
 make -s -C "$headers" M="$build" CONFIG_DEBUG_INFO_BTF_MODULES= modules >&2
 mkdir -p "$dir/root/lib/modules/$kver/extra"
 cp "$build/gpio-sim.ko" "$dir/root/lib/modules/$kver/extra/"
+
+# A backlight for the brightness tests: the ArcticSand LED driver of the kernel, unpatched,
+# on i2c-stub's simulated SMBus (Debian builds neither it nor any other backlight that
+# can be instantiated without a device tree).
+build="$dir/build/backlight"
+mkdir -p "$build"
+cp "$dir/src/drivers/video/backlight/arcxcnn_bl.c" "$here/backlight.Kbuild" "$build/"
+mv "$build/backlight.Kbuild" "$build/Kbuild"
+log "building arcxcnn_bl.ko"
+make -s -C "$headers" M="$build" CONFIG_DEBUG_INFO_BTF_MODULES= modules >&2
+cp "$build/arcxcnn_bl.ko" "$dir/root/lib/modules/$kver/extra/"
 /usr/sbin/depmod -b "$dir/root" "$kver"
 
 touch "$dir/.ready-$recipe"

@@ -159,7 +159,7 @@ void loop_hdmi(const VividNodes& nodes, int instance, int width, int height) {
   cap.set_control("OSD Text Mode", cap.menu_index("OSD Text Mode", "None"));
 }
 
-LoopWriter::LoopWriter(const VividNodes& nodes, int width, int height)
+LoopWriter::LoopWriter(const VividNodes& nodes, int width, int height, int buffers)
     : nodes_(nodes),
       width_(width),
       height_(height),
@@ -186,7 +186,7 @@ LoopWriter::LoopWriter(const VividNodes& nodes, int width, int height)
       nodes.multiplanar ? f.fmt.pix_mp.plane_fmt[0].bytesperline : f.fmt.pix.bytesperline;
 
   v4l2_requestbuffers req{};
-  req.count = 4;
+  req.count = static_cast<uint32_t>(buffers);
   req.type = type_;
   req.memory = V4L2_MEMORY_MMAP;
   if (xioctl(fd_, VIDIOC_REQBUFS, &req) < 0) fail(nodes.output, "VIDIOC_REQBUFS output");
@@ -219,6 +219,11 @@ LoopWriter::~LoopWriter() {
   ::close(fd_);
 }
 
+void LoopWriter::render_with(std::function<cv::Mat()> scene) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  scene_ = std::move(scene);
+}
+
 void LoopWriter::show(const cv::Mat& gray) {
   std::lock_guard<std::mutex> lock(mutex_);
   gray.copyTo(picture_);
@@ -233,6 +238,7 @@ void LoopWriter::run() {
   auto queue = [&](uint32_t index) {
     {
       std::lock_guard<std::mutex> lock(mutex_);
+      if (scene_) picture_ = scene_();
       auto* dst = static_cast<uint8_t*>(buffers_[index].data);
       for (int y = 0; y < height_; ++y) {
         uint8_t* row = dst + static_cast<size_t>(y) * bytes_per_line_;

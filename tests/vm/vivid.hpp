@@ -6,10 +6,12 @@
 // See the kernel's Documentation/admin-guide/media/vivid.rst, "Video Looping".
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <mutex>
 #include <optional>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include <opencv2/core/mat.hpp>
 
@@ -58,12 +60,16 @@ void loop_hdmi(const VividNodes& nodes, int instance, int width, int height);
 // output's own pace until destroyed. show() replaces the picture from the next buffer on.
 class LoopWriter {
  public:
-  LoopWriter(const VividNodes& nodes, int width, int height);
+  // `buffers`: output buffers queued; fewer means a picture that changes arrives sooner.
+  LoopWriter(const VividNodes& nodes, int width, int height, int buffers = 4);
   ~LoopWriter();
   LoopWriter(const LoopWriter&) = delete;
   LoopWriter& operator=(const LoopWriter&) = delete;
 
   void show(const cv::Mat& gray);
+  // Asked for the picture of every buffer from now on (the scene as it is at that
+  // moment), instead of the one given to show().
+  void render_with(std::function<cv::Mat()> scene);
   uint64_t written() const { return written_.load(); }
   // Why the writer stopped, if it did (the device went away, say); empty while it runs.
   std::string error() const;
@@ -83,6 +89,7 @@ class LoopWriter {
   uint32_t bytes_per_line_ = 0;
   mutable std::mutex mutex_;
   cv::Mat picture_;
+  std::function<cv::Mat()> scene_;
   std::string error_;
   std::atomic<bool> stop_{false};
   std::atomic<uint64_t> written_{0};
