@@ -30,7 +30,7 @@ std::optional<long> read_number(const fs::path& file) {
 }  // namespace
 
 Brightness::Brightness(const config::BrightnessConfig& config, double initial_share,
-                       std::ostream& log, fs::path backlight_class)
+                       std::ostream& log, const fs::path& backlight_class)
     : steps_(config.steps), log_(log) {
   level_ = std::clamp(static_cast<int>(std::lround(initial_share * steps_)), 1, steps_);
   share_ = std::clamp(initial_share, 0.0, 1.0);

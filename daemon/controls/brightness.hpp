@@ -19,7 +19,7 @@ class Brightness {
   // `backlight_class` is where backlight devices are (the kernel's, unless a test says).
   // Throws ostd::Error when brightness.backlight names a device that is not there.
   Brightness(const config::BrightnessConfig& config, double initial_share, std::ostream& log,
-             std::filesystem::path backlight_class = "/sys/class/backlight");
+             const std::filesystem::path& backlight_class = "/sys/class/backlight");
 
   int level() const { return level_; }  // 1..steps
   int steps() const { return steps_; }

@@ -69,9 +69,14 @@ LineAddress find_line(const std::string& spec, const std::string& key) {
         const size_t lines = info != nullptr ? gpiod_chip_info_get_num_lines(info) : 0;
         if (info != nullptr) gpiod_chip_info_free(info);
         if (offset >= lines) {
-          throw Error(key + ": \"" + spec + "\": " + path + " (" + label + ") has " +
-                      std::to_string(lines) + " lines, offsets 0 to " +
-                      std::to_string(lines == 0 ? 0 : lines - 1));
+          std::string what = key;
+          for (const std::string& part :
+               {std::string(": \""), spec, std::string("\": "), path, std::string(" ("), label,
+                std::string(") has "), std::to_string(lines), std::string(" lines, offsets 0 to "),
+                std::to_string(lines == 0 ? 0 : lines - 1)}) {
+            what += part;
+          }
+          throw Error(what);
         }
         return {path, offset, label};
       }
@@ -105,8 +110,7 @@ struct GpioButtons::Request {
   }
 };
 
-GpioButtons::GpioButtons(const std::vector<Line>& lines, const config::ButtonsConfig& config)
-    : active_low_(config.active_low) {
+GpioButtons::GpioButtons(const std::vector<Line>& lines, const config::ButtonsConfig& config) {
   const int64_t debounce_us = int64_t{config.debounce_ms} * 1000;
   const int64_t long_us = int64_t{config.long_press_ms} * 1000;
   std::map<std::string, std::vector<size_t>> by_chip;  // chip path → buttons on it
@@ -169,12 +173,18 @@ GpioButtons::GpioButtons(const std::vector<Line>& lines, const config::ButtonsCo
       if (request->request == nullptr) {
         const int e = errno;
         std::string keys;
-        for (const size_t i : members) keys += (keys.empty() ? "" : ", ") + buttons_[i].key;
-        throw Error(keys + ": cannot request the lines of " + chip_path + ": " + std::strerror(e) +
-                    (e == EBUSY    ? " (another program holds them)"
-                     : e == EACCES ? " (no permission: the udev rule of the board "
-                                     "gives the gpio group the chips)"
-                                   : ""));
+        for (const size_t i : members) {
+          if (!keys.empty()) keys += ", ";
+          keys += buttons_[i].key;
+        }
+        keys += ": cannot request the lines of ";
+        keys += chip_path;
+        keys += ": ";
+        keys += std::strerror(e);
+        if (e == EBUSY) keys += " (another program holds them)";
+        if (e == EACCES)
+          keys += " (no permission: the board's udev rule gives the gpio group the chips)";
+        throw Error(keys);
       }
       request->events = gpiod_edge_event_buffer_new(16);
       const int64_t now_us = [] {

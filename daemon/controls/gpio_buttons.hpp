@@ -62,7 +62,6 @@ class GpioButtons {
     PressDetector detector;
   };
   std::vector<Button> buttons_;
-  bool active_low_ = true;
 };
 
 }  // namespace ostd::controls

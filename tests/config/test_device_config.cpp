@@ -1,5 +1,6 @@
 // The device tables of the config: [recovery], [exposure], [buttons], [brightness] read
 // into their structs, and each kind of mistake named with its line and what was expected.
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -99,6 +100,20 @@ TEST(DeviceConfig, EachMistakeIsNamedWithItsLine) {
   EXPECT_EQ(problems("[buttons]\nlong_press = 2\n"),
             std::vector<std::string>{"box.toml:2: buttons.long_press: unknown key; did you mean "
                                      "buttons.long_press_ms?"});
+}
+
+TEST(BoardConfigs, EveryBoardsConfigIsValid) {
+  for (const char* board : {"qemu", "rpi4"}) {
+    const std::filesystem::path file =
+        std::filesystem::path(OSTD_SOURCE_DIR) / "board" / board / "ostd.toml";
+    const Parsed<Config> p = parse_config_file(file);
+    EXPECT_TRUE(p.value) << file;
+    for (const Diagnostic& d : p.problems) ADD_FAILURE() << d.to_string();
+  }
+  const Parsed<Config> qemu =
+      parse_config_file(std::filesystem::path(OSTD_SOURCE_DIR) / "board/qemu/ostd.toml");
+  ASSERT_TRUE(qemu.value);
+  EXPECT_EQ(qemu.value->buttons.recalibrate, "RECALIBRATE") << "the line guest-tests.sh names";
 }
 
 }  // namespace

@@ -29,7 +29,7 @@ Counts count(const cv::Mat& rgba) {
   const IndicatorRect origin = message_origin(rgba.rows);
   for (int y = 0; y < rgba.rows; ++y) {
     for (int x = 0; x < rgba.cols; ++x) {
-      const cv::Vec4b p = rgba.at<cv::Vec4b>(y, x);
+      const cv::Vec4b& p = rgba.at<cv::Vec4b>(y, x);
       if (p[0] == 0 && p[1] == 0 && p[2] == 0) continue;
       if (p[0] == 255 && p[1] == 0 && p[2] == 0) {
         ++c.red;

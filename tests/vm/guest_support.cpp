@@ -56,7 +56,7 @@ std::filesystem::path write_v4l2_config(const std::filesystem::path& dir, const 
                                         const std::string& camera_extra,
                                         const std::string& tables) {
   const std::filesystem::path cfg = test::source_config_dir();
-  const std::filesystem::path file = dir / "ostd.toml";
+  std::filesystem::path file = dir / "ostd.toml";
   test::write_file(file, "calibration = \"" + (cfg / "calibration/paper-device.yaml").string() +
                              "\"\ncase = \"" + (cfg / "cases/example/case.toml").string() +
                              "\"\n[camera]\nsource = \"v4l2:" + device +

@@ -170,7 +170,7 @@ class DaemonButtons : public GpioSim {
   }
   fs::path config(const std::string& backlight) {
     const fs::path cfg = test::source_config_dir();
-    const fs::path file = dir_ / "ostd.toml";
+    fs::path file = dir_ / "ostd.toml";
     test::write_file(file,
                      "calibration = \"" + (cfg / "calibration/paper-device.yaml").string() +
                          "\"\ncase = \"" + (cfg / "cases/example/case.toml").string() +

@@ -140,7 +140,7 @@ class DaemonLoss : public VividLoss {
     const overlay::IndicatorRect origin = overlay::message_origin(bgr.rows);
     for (int y = 0; y < bgr.rows; ++y) {
       for (int x = 0; x < bgr.cols; ++x) {
-        const cv::Vec3b p = bgr.at<cv::Vec3b>(y, x);
+        const cv::Vec3b& p = bgr.at<cv::Vec3b>(y, x);
         if (p == cv::Vec3b(0, 0, 0)) continue;
         const bool grey = p[0] == p[1] && p[1] == p[2];
         const bool in_indicator =
