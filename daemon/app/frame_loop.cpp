@@ -95,8 +95,9 @@ std::string no_camera_text(const capture::CameraDown& down) {
   for (char& c : reason) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
   const size_t colon = down.message.find(": ");
   std::string device = colon == std::string::npos ? down.message : down.message.substr(0, colon);
+  // The attempt to come, as the journal names it.
   return "NO CAMERA: " + reason + "\n" + device + " - attempt " +
-         std::to_string(std::max(1, down.attempt)) + " of " + std::to_string(down.max_attempts);
+         std::to_string(down.attempt + 1) + " of " + std::to_string(down.max_attempts);
 }
 
 }  // namespace

@@ -23,6 +23,7 @@ const fs::path kShippedConfig = kSourceDir / "config" / "ostd.toml";
 
 std::vector<std::string> messages(const std::vector<Diagnostic>& problems) {
   std::vector<std::string> out;
+  out.reserve(problems.size());
   for (const Diagnostic& d : problems) out.push_back(d.to_string());
   return out;
 }
