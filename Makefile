@@ -15,7 +15,7 @@ OSTD      := $(BUILD)/bin/ostd
 DEPS := build-essential cmake ninja-build pkg-config \
         libeigen3-dev libopencv-dev libopencv-contrib-dev \
         libtomlplusplus-dev nlohmann-json3-dev libcli11-dev libassimp-dev libapriltag-dev \
-        libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri \
+        libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri libdrm-dev libgbm-dev \
         libgtest-dev libgmock-dev libbenchmark-dev \
         clang-format clang-tidy cppcheck opencv-doc
 # From bookworm-backports, because bookworm's own are too old (libgpiod 1.6 has the v1
@@ -48,12 +48,13 @@ deps: deps-backports
 # gpio-sim, i2c-stub and virtio-gpu give the daemon real kernel interfaces. What it
 # downloads and builds is cached outside the work tree, in $(VM_CACHE).
 VM_CACHE ?= /var/cache/ostd-vm
+VM_FILTER ?= *
 vm-deps:
 	@tests/vm/vm-deps.sh
 
 vm-test: deps vm-deps
 	$(MAKE) --no-print-directory build
-	OSTD_VM_CACHE=$(VM_CACHE) tests/vm/vm-test.sh $(BUILD)
+	OSTD_VM_CACHE=$(VM_CACHE) tests/vm/vm-test.sh $(BUILD) '$(VM_FILTER)'
 
 # The bookworm-backports source, and a pin of exactly $(BACKPORTS) to it (priority 500,
 # the same as bookworm's, so their newer version wins); written once.

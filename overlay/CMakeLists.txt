@@ -17,11 +17,14 @@ add_custom_command(
   COMMENT "Embedding overlay shaders"
   VERBATIM)
 
+pkg_check_modules(DRM REQUIRED IMPORTED_TARGET libdrm)
+pkg_check_modules(GBM REQUIRED IMPORTED_TARGET gbm)
 add_library(ostd_overlay STATIC
   offscreen_display.cpp
+  drm_display.cpp
   renderer.cpp
   mesh_loader.cpp
   ${OSTD_OVERLAY_SHADERS_CPP})
 target_link_libraries(ostd_overlay
   PUBLIC Eigen3::Eigen ostd_opencv ostd_common
-  PRIVATE PkgConfig::EGL PkgConfig::GLESV2 assimp::assimp)
+  PRIVATE PkgConfig::EGL PkgConfig::GLESV2 PkgConfig::DRM PkgConfig::GBM assimp::assimp)

@@ -32,4 +32,17 @@ class Display {
 // GL ES 3 cannot be had, with the EGL error named.
 std::unique_ptr<Display> open_offscreen_display(int width, int height);
 
+// Back-end "drm": a KMS connector through GBM + EGL (overlay/drm_display.cpp).
+struct DrmOptions {
+  std::string driver;     // the DRM driver's name ("vc4", "virtio_gpu"); "" = any
+  std::string connector;  // e.g. "HDMI-A-1", "DSI-1", "Virtual-1"; "" = the first connected
+  int refresh_hz = 0;     // of the picture-sized mode to prefer; 0 = any
+};
+// Opens the first card (by driver, never by number) with the connector connected, picks
+// the mode of the picture's size if the connector offers it, else its preferred mode
+// (the picture then sits in its top left), and checks the configuration with a test-only
+// commit before the first frame. present() waits for the page flip and returns its
+// CLOCK_MONOTONIC timestamp. Throws ostd::Error naming the cards and connectors it saw.
+std::unique_ptr<Display> open_drm_display(const DrmOptions& options, int width, int height);
+
 }  // namespace ostd::overlay

@@ -49,7 +49,13 @@ std::unique_ptr<overlay::Display> open_display(const config::DisplayConfig& disp
   if (display.backend == "offscreen") {
     return overlay::open_offscreen_display(calibration.display_width, calibration.display_height);
   }
-  throw Error("display.backend: \"" + display.backend + "\" is not available (expected offscreen)");
+  if (display.backend == "drm") {
+    return overlay::open_drm_display(
+        {display.drm_driver, display.drm_connector, display.drm_refresh_hz},
+        calibration.display_width, calibration.display_height);
+  }
+  throw Error("display.backend: \"" + display.backend +
+              "\" is not available (expected offscreen or drm)");
 }
 
 }  // namespace ostd::app

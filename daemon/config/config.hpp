@@ -40,10 +40,14 @@ struct TrackingConfig {
 // [display] — the microdisplay back-end. Its resolution belongs to the calibration,
 // because the calibrated projection maps into that display's pixels.
 struct DisplayConfig {
-  std::string backend = "offscreen";  // offscreen (drm comes with the device back-end)
+  std::string backend = "offscreen";  // offscreen | drm
   std::filesystem::path png;          // offscreen: where to write the picture; empty = nowhere
   int png_every = 0;        // write every Nth presented frame; 0 = only the last one, at exit
   double brightness = 1.0;  // 0..1, scales the overlay's colours
+  // backend "drm" ([drm] in the file, read with the device tables).
+  std::string drm_driver;     // "" = any card
+  std::string drm_connector;  // "" = the first connected
+  int drm_refresh_hz = 0;     // 0 = any
 
   bool operator==(const DisplayConfig&) const = default;
 };

@@ -37,7 +37,7 @@ namespace {
 constexpr std::string_view kSources = "sim:, v4l2:/dev/videoN, images:DIR or video:FILE";
 constexpr auto kPixelFormats =
     std::to_array<std::string_view>({"YUYV", "UYVY", "GREY", "NV12", "YU12", "MJPEG"});
-constexpr auto kDisplayBackends = std::to_array<std::string_view>({"offscreen"});
+constexpr auto kDisplayBackends = std::to_array<std::string_view>({"offscreen", "drm"});
 constexpr auto kSimPaths = std::to_array<std::string_view>({"xy-table", "static"});
 
 // OpenCV's predefined ArUco dictionaries and how many markers each holds, copied here so
@@ -832,7 +832,22 @@ void read_brightness(Checker& c, TableReader t, BrightnessConfig& brightness) {
   t.finish();
 }
 
+void read_drm(Checker& c, TableReader t, DisplayConfig& display) {
+  t.field("driver", [&](const toml::node& n, const std::string& key) {
+    set(display.drm_driver, c.string(n, key, "a DRM driver name, e.g. \"vc4\" (\"\" = any)"));
+  });
+  t.field("connector", [&](const toml::node& n, const std::string& key) {
+    set(display.drm_connector,
+        c.string(n, key, "a connector name, e.g. \"HDMI-A-1\" (\"\" = the first connected)"));
+  });
+  t.field("refresh_hz", [&](const toml::node& n, const std::string& key) {
+    set(display.drm_refresh_hz, c.integer(n, key, from_to(0, 1000), "0 = any"));
+  });
+  t.finish();
+}
+
 void read_devices(Checker& c, TableReader& top, Config& config) {
+  read_drm(c, TableReader(c, top.table("drm"), "drm"), config.display);
   read_recovery(c, TableReader(c, top.table("recovery"), "recovery"), config.recovery);
   read_exposure(c, TableReader(c, top.table("exposure"), "exposure"), config.exposure);
   read_buttons(c, TableReader(c, top.table("buttons"), "buttons"), config.buttons);

@@ -243,7 +243,8 @@ TEST(ConfigErrors, UnknownTable) {
             "test.toml:1: camra: unknown table; did you mean camera?");
   EXPECT_EQ(only_problem("[network]\nport = 1\n"),
             "test.toml:1: network: unknown table; allowed at the top level: calibration, case, "
-            "camera, tracking, filter, display, sim, run, recovery, exposure, buttons, brightness");
+            "camera, tracking, filter, display, sim, run, drm, recovery, exposure, buttons, "
+            "brightness");
   EXPECT_EQ(only_problem("[camera.extra]\n"),
             "test.toml:1: camera.extra: unknown table; "
             "allowed here: source, width, height, fps, "
@@ -343,7 +344,7 @@ TEST(ConfigErrors, BadEnumListsTheAllowedValues) {
       "got \"yuyv\" "
       "(did you mean \"YUYV\"?)");
   EXPECT_EQ(only_problem("[display]\nbackend = \"wayland\"\n"),
-            "test.toml:2: display.backend: expected one of offscreen, got \"wayland\"");
+            "test.toml:2: display.backend: expected one of offscreen, drm, got \"wayland\"");
   EXPECT_EQ(only_problem("[sim]\npath = \"circle\"\n"),
             "test.toml:2: sim.path: expected one of xy-table, static, got \"circle\"");
 }

@@ -5,7 +5,8 @@ add_library(ostd_vm_support STATIC vivid.cpp guest_support.cpp)
 target_link_libraries(ostd_vm_support PUBLIC ostd_capture ostd_opencv Eigen3::Eigen ostd_e2e_process)
 
 add_executable(test_vm_devices
-  test_vm_v4l2.cpp test_vm_recovery.cpp test_vm_exposure.cpp test_vm_buttons.cpp)
+  test_vm_v4l2.cpp test_vm_recovery.cpp test_vm_exposure.cpp test_vm_buttons.cpp
+  test_vm_display.cpp)
 target_link_libraries(test_vm_devices PRIVATE
   ostd_vm_support ostd_capture ostd_overlay ostd_tracking ostd_calibration ostd_exposure ostd_controls
   ostd_e2e_process nlohmann_json::nlohmann_json GTest::gtest_main)

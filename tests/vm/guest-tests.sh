@@ -2,10 +2,11 @@
 # Runs inside the guest (see guest-init.sh): loads the virtual devices the tests use, from
 # the kernel prepared by prepare-kernel.sh, and runs the device tests built on the host.
 #
-#   guest-tests.sh BUILD_DIR KERNEL_ROOT
+#   guest-tests.sh BUILD_DIR KERNEL_ROOT [GTEST_FILTER]
 set -u
 build=$1
 kroot=$2
+filter=${3:-*}
 out=${OSTD_VM_OUT:-/tmp}
 kmod() { modprobe -d "$kroot" "$@"; }
 step() { echo "ostd-vm: $*"; }
@@ -38,10 +39,13 @@ for bus in /sys/bus/i2c/devices/i2c-*; do
     echo "arc2c0608 0x5a" >"$bus/new_device" || die "instantiating the backlight on $bus"
   fi
 done
-ls -l /dev/video* /dev/gpiochip* /sys/class/backlight/ 2>&1
+step "loading virtio-gpu (the display: KMS connector Virtual-1)"
+kmod virtio-gpu || die "modprobe virtio-gpu"
+ls -l /dev/dri/ /dev/video* /dev/gpiochip* /sys/class/backlight/ 2>&1
 
 step "running the device tests"
-"$build/bin/test_vm_devices" --gtest_output="xml:$out/test_vm_devices.xml" --gtest_color=no
+"$build/bin/test_vm_devices" --gtest_output="xml:$out/test_vm_devices.xml" --gtest_color=no \
+  --gtest_filter="$filter"
 rc=$?
 step "device tests exit $rc"
 exit $rc

@@ -3,7 +3,7 @@
 # host's root file system, runs the device tests inside, and reports pass or fail with the
 # guest's log. See tests/vm/README.md.
 #
-#   vm-test.sh BUILD_DIR
+#   vm-test.sh BUILD_DIR [GTEST_FILTER]
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 build=$(cd "${1:-build}" && pwd)
@@ -12,7 +12,8 @@ start=$(date +%s)
 kdir=$("$here/prepare-kernel.sh" | tail -n 1)
 prepared=$(date +%s)
 status=0
-"$here/run-guest.sh" "$kdir" "$out" "sh $here/guest-tests.sh $build $kdir/root" || status=$?
+"$here/run-guest.sh" "$kdir" "$out" "sh $here/guest-tests.sh $build $kdir/root '${2:-*}'" ||
+  status=$?
 end=$(date +%s)
 cat "$out/guest.log"
 echo
