@@ -22,6 +22,7 @@ pkg_check_modules(GBM REQUIRED IMPORTED_TARGET gbm)
 add_library(ostd_overlay STATIC
   offscreen_display.cpp
   drm_display.cpp
+  picture_buffer.cpp
   renderer.cpp
   mesh_loader.cpp
   ${OSTD_OVERLAY_SHADERS_CPP})

@@ -31,6 +31,7 @@
 #include "daemon/common/clock.hpp"
 #include "daemon/common/error.hpp"
 #include "overlay/display.hpp"
+#include "overlay/picture_buffer.hpp"
 
 namespace ostd::overlay {
 namespace {
@@ -99,14 +100,14 @@ class DrmDisplay final : public Display {
         eglMakeCurrent(egl_, surface_, surface_, context_) != EGL_TRUE) {
       throw Error("drm display: " + egl_failure("eglMakeCurrent"));
     }
-    glBindFramebuffer(GL_FRAMEBUFFER, framebuffer_);
+    glBindFramebuffer(GL_FRAMEBUFFER, picture_.framebuffer());
   }
 
   int64_t present() override {
     make_current();
     // The picture 1:1 into the top left of the scanout buffer, the rest black. GL's rows
     // count from the bottom, so the top left is at mode height − picture height.
-    glBindFramebuffer(GL_READ_FRAMEBUFFER, framebuffer_);
+    glBindFramebuffer(GL_READ_FRAMEBUFFER, picture_.framebuffer());
     glBindFramebuffer(GL_DRAW_FRAMEBUFFER, 0);
     glViewport(0, 0, mode_.hdisplay, mode_.vdisplay);
     glClearColor(0, 0, 0, 1);
@@ -125,24 +126,19 @@ class DrmDisplay final : public Display {
     if (front_ != nullptr) gbm_surface_release_buffer(gbm_surface_, front_);
     front_ = next;
     ++frames_;
-    glBindFramebuffer(GL_FRAMEBUFFER, framebuffer_);
+    glBindFramebuffer(GL_FRAMEBUFFER, picture_.framebuffer());
     return shown;
   }
 
   cv::Mat read_pixels() override {
     make_current();
-    cv::Mat bottom_up(height_, width_, CV_8UC4);
-    glPixelStorei(GL_PACK_ALIGNMENT, 1);
-    glReadPixels(0, 0, width_, height_, GL_RGBA, GL_UNSIGNED_BYTE, bottom_up.data);
-    cv::Mat top_down;
-    cv::flip(bottom_up, top_down, 0);
-    return top_down;
+    return picture_.read_pixels("drm display");
   }
 
   std::string describe() const override {
     std::ostringstream out;
-    out << "drm " << driver_ << " " << card_ << " " << connector_ << " " << mode_text(mode_)
-        << ", picture " << width_ << "x" << height_ << " at its top left, "
+    out << "drm " << driver_ << " " << card_ << " " << connector_ << " " << mode_text(mode_) << " ("
+        << renderer_ << "), picture " << width_ << "x" << height_ << " at its top left, "
         << (monotonic_flips_ ? "flip timestamps" : "commit times") << ", " << frames_
         << " frames presented";
     return out.str();
@@ -351,19 +347,9 @@ class DrmDisplay final : public Display {
     if (eglMakeCurrent(egl_, surface_, surface_, context_) != EGL_TRUE) {
       throw Error("drm display: " + egl_failure("eglMakeCurrent"));
     }
-    glGenRenderbuffers(1, &color_);
-    glBindRenderbuffer(GL_RENDERBUFFER, color_);
-    glRenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, width_, height_);
-    glGenRenderbuffers(1, &depth_);
-    glBindRenderbuffer(GL_RENDERBUFFER, depth_);
-    glRenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, width_, height_);
-    glGenFramebuffers(1, &framebuffer_);
-    glBindFramebuffer(GL_FRAMEBUFFER, framebuffer_);
-    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, color_);
-    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, depth_);
-    if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE) {
-      throw Error("drm display: the picture's framebuffer is incomplete");
-    }
+    const auto* renderer = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
+    renderer_ = renderer != nullptr ? renderer : "unknown renderer";
+    picture_.create(width_, height_, "drm display", renderer_);
   }
 
   // One KMS framebuffer per GBM buffer, made once and kept in the buffer's user data.
@@ -452,9 +438,7 @@ class DrmDisplay final : public Display {
     if (egl_ != EGL_NO_DISPLAY) {
       if (context_ != EGL_NO_CONTEXT &&
           eglMakeCurrent(egl_, surface_, surface_, context_) == EGL_TRUE) {
-        if (framebuffer_ != 0) glDeleteFramebuffers(1, &framebuffer_);
-        if (color_ != 0) glDeleteRenderbuffers(1, &color_);
-        if (depth_ != 0) glDeleteRenderbuffers(1, &depth_);
+        picture_.release();
       }
       eglMakeCurrent(egl_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
       if (context_ != EGL_NO_CONTEXT) eglDestroyContext(egl_, context_);
@@ -487,7 +471,8 @@ class DrmDisplay final : public Display {
   EGLDisplay egl_ = EGL_NO_DISPLAY;
   EGLContext context_ = EGL_NO_CONTEXT;
   EGLSurface surface_ = EGL_NO_SURFACE;
-  GLuint framebuffer_ = 0, color_ = 0, depth_ = 0;
+  PictureBuffer picture_;
+  std::string renderer_;
   bool flipped_ = false;
   int64_t flip_us_ = 0;
   int64_t frames_ = 0;

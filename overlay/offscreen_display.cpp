@@ -17,6 +17,7 @@
 #include "daemon/common/clock.hpp"
 #include "daemon/common/error.hpp"
 #include "overlay/display.hpp"
+#include "overlay/picture_buffer.hpp"
 
 namespace ostd::overlay {
 namespace {
@@ -170,7 +171,7 @@ class OffscreenDisplay final : public Display {
         eglMakeCurrent(display_, surface_, surface_, context_) != EGL_TRUE) {
       throw Error("offscreen display: " + egl_failure("eglMakeCurrent"));
     }
-    glBindFramebuffer(GL_FRAMEBUFFER, framebuffer_);
+    glBindFramebuffer(GL_FRAMEBUFFER, picture_.framebuffer());
   }
 
   int64_t present() override {
@@ -183,16 +184,7 @@ class OffscreenDisplay final : public Display {
 
   cv::Mat read_pixels() override {
     make_current();
-    cv::Mat bottom_up(height_, width_, CV_8UC4);
-    glPixelStorei(GL_PACK_ALIGNMENT, 1);
-    glReadPixels(0, 0, width_, height_, GL_RGBA, GL_UNSIGNED_BYTE, bottom_up.data);
-    if (const GLenum error = glGetError(); error != GL_NO_ERROR) {
-      throw Error("offscreen display: glReadPixels failed with GL error " + std::to_string(error));
-    }
-    // GL's row 0 is the bottom one; callers (and PNG files) want the top row first.
-    cv::Mat top_down;
-    cv::flip(bottom_up, top_down, 0);
-    return top_down;
+    return picture_.read_pixels("offscreen display");
   }
 
   std::string describe() const override {
@@ -257,37 +249,14 @@ class OffscreenDisplay final : public Display {
     const auto* version = reinterpret_cast<const char*>(glGetString(GL_VERSION));
     renderer_ = std::string(renderer ? renderer : "unknown renderer") + ", " +
                 (version ? version : "unknown version");
-    GLint max_size = 0;
-    glGetIntegerv(GL_MAX_RENDERBUFFER_SIZE, &max_size);
-    if (width_ > max_size || height_ > max_size) {
-      throw Error("offscreen display: " + std::to_string(width_) + "x" + std::to_string(height_) +
-                  " exceeds GL_MAX_RENDERBUFFER_SIZE " + std::to_string(max_size));
-    }
-
-    glGenRenderbuffers(1, &color_);
-    glBindRenderbuffer(GL_RENDERBUFFER, color_);
-    glRenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, width_, height_);
-    glGenRenderbuffers(1, &depth_);
-    glBindRenderbuffer(GL_RENDERBUFFER, depth_);
-    glRenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, width_, height_);
-    glGenFramebuffers(1, &framebuffer_);
-    glBindFramebuffer(GL_FRAMEBUFFER, framebuffer_);
-    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, color_);
-    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, depth_);
-    const GLenum status = glCheckFramebufferStatus(GL_FRAMEBUFFER);
-    if (status != GL_FRAMEBUFFER_COMPLETE) {
-      throw Error("offscreen display: framebuffer incomplete (GL status " + std::to_string(status) +
-                  ") on " + renderer_);
-    }
+    picture_.create(width_, height_, "offscreen display", renderer_);
   }
 
   void close() noexcept {
     if (display_ == EGL_NO_DISPLAY) return;
     if (context_ != EGL_NO_CONTEXT &&
         eglMakeCurrent(display_, surface_, surface_, context_) == EGL_TRUE) {
-      if (framebuffer_ != 0) glDeleteFramebuffers(1, &framebuffer_);
-      if (color_ != 0) glDeleteRenderbuffers(1, &color_);
-      if (depth_ != 0) glDeleteRenderbuffers(1, &depth_);
+      picture_.release();
     }
     eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
     if (context_ != EGL_NO_CONTEXT) eglDestroyContext(display_, context_);
@@ -296,7 +265,6 @@ class OffscreenDisplay final : public Display {
     display_ = EGL_NO_DISPLAY;
     context_ = EGL_NO_CONTEXT;
     surface_ = EGL_NO_SURFACE;
-    framebuffer_ = color_ = depth_ = 0;
   }
 
   int width_;
@@ -304,9 +272,7 @@ class OffscreenDisplay final : public Display {
   EGLDisplay display_ = EGL_NO_DISPLAY;
   EGLContext context_ = EGL_NO_CONTEXT;
   EGLSurface surface_ = EGL_NO_SURFACE;
-  GLuint framebuffer_ = 0;
-  GLuint color_ = 0;
-  GLuint depth_ = 0;
+  PictureBuffer picture_;
   std::string platform_;
   std::string renderer_;
   int64_t frames_ = 0;

@@ -9,18 +9,11 @@
 #include <cstring>
 #include <utility>
 
+#include "daemon/capture/v4l2_ioctl.hpp"
 #include "daemon/common/error.hpp"
 
 namespace ostd::capture {
 namespace {
-
-int xioctl(int fd, unsigned long request, void* arg) {
-  int r;
-  do {
-    r = ::ioctl(fd, request, arg);
-  } while (r < 0 && errno == EINTR);
-  return r;
-}
 
 // V4L2_CID_EXPOSURE_ABSOLUTE counts 100 µs.
 constexpr double kExposureUnitUs = 100.0;

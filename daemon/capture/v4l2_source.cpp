@@ -19,22 +19,13 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "daemon/capture/v4l2_controls.hpp"
+#include "daemon/capture/v4l2_ioctl.hpp"
 #include "daemon/common/clock.hpp"
 #include "daemon/common/error.hpp"
 
 namespace ostd::capture {
 
 namespace {
-
-// Retries an ioctl interrupted by a signal: the daemon handles SIGTERM and SIGHUP, and
-// an interrupted DQBUF must not look like a camera failure.
-int xioctl(int fd, unsigned long request, void* arg) {
-  int r;
-  do {
-    r = ::ioctl(fd, request, arg);
-  } while (r < 0 && errno == EINTR);
-  return r;
-}
 
 std::string errno_text(int e) {
   return std::strerror(e);
@@ -422,16 +413,10 @@ void V4l2Source::start_streaming(const V4l2Options& options) {
   }
   buffers_.resize(req.count);
   for (uint32_t i = 0; i < req.count; ++i) {
-    v4l2_plane planes[VIDEO_MAX_PLANES]{};
-    v4l2_buffer b{};
-    b.type = buf_type_;
-    b.memory = V4L2_MEMORY_MMAP;
-    b.index = i;
-    if (multiplanar_) {
-      b.m.planes = planes;
-      b.length = num_planes_;
-    }
-    if (xioctl(fd_, VIDIOC_QUERYBUF, &b) < 0) {
+    MmapBuffer q(buf_type_, multiplanar_, num_planes_, i);
+    const v4l2_buffer& b = q.buffer;
+    const v4l2_plane* planes = q.planes;
+    if (xioctl(fd_, VIDIOC_QUERYBUF, &q.buffer) < 0) {
       fail(CameraFault::kFailed, "VIDIOC_QUERYBUF: " + errno_text(errno));
     }
     for (uint32_t p = 0; p < num_planes_; ++p) {
@@ -484,16 +469,8 @@ CameraControls* V4l2Source::controls() {
 }
 
 void V4l2Source::requeue(uint32_t index) {
-  v4l2_plane planes[VIDEO_MAX_PLANES]{};
-  v4l2_buffer b{};
-  b.type = buf_type_;
-  b.memory = V4L2_MEMORY_MMAP;
-  b.index = index;
-  if (multiplanar_) {
-    b.m.planes = planes;
-    b.length = num_planes_;
-  }
-  if (xioctl(fd_, VIDIOC_QBUF, &b) < 0) fail_streaming("VIDIOC_QBUF", errno);
+  MmapBuffer b(buf_type_, multiplanar_, num_planes_, index);
+  if (xioctl(fd_, VIDIOC_QBUF, &b.buffer) < 0) fail_streaming("VIDIOC_QBUF", errno);
 }
 
 void V4l2Source::fail_streaming(const std::string& during, int error) const {
@@ -619,15 +596,10 @@ std::optional<Frame> V4l2Source::next() {
     Filled newest;
     int64_t dequeued_us = 0;
     for (;;) {
-      v4l2_plane planes[VIDEO_MAX_PLANES]{};
-      v4l2_buffer b{};
-      b.type = buf_type_;
-      b.memory = V4L2_MEMORY_MMAP;
-      if (multiplanar_) {
-        b.m.planes = planes;
-        b.length = num_planes_;
-      }
-      if (xioctl(fd_, VIDIOC_DQBUF, &b) < 0) {
+      MmapBuffer dq(buf_type_, multiplanar_, num_planes_);
+      const v4l2_buffer& b = dq.buffer;
+      const v4l2_plane* planes = dq.planes;
+      if (xioctl(fd_, VIDIOC_DQBUF, &dq.buffer) < 0) {
         const int e = errno;
         if (e == EAGAIN) break;
         fail_streaming("VIDIOC_DQBUF", e);
@@ -659,19 +631,11 @@ std::optional<Frame> V4l2Source::next() {
     if (!have) {
       if (p.revents & (POLLERR | POLLHUP)) {
         // Nothing to dequeue and an error flagged: ask once more to learn which error.
-        v4l2_plane planes[VIDEO_MAX_PLANES]{};
-        v4l2_buffer b{};
-        b.type = buf_type_;
-        b.memory = V4L2_MEMORY_MMAP;
-        if (multiplanar_) {
-          b.m.planes = planes;
-          b.length = num_planes_;
+        MmapBuffer dq(buf_type_, multiplanar_, num_planes_);
+        if (xioctl(fd_, VIDIOC_DQBUF, &dq.buffer) < 0) {
+          fail_streaming(errno == EAGAIN ? "poll" : "VIDIOC_DQBUF", errno == EAGAIN ? EIO : errno);
         }
-        if (xioctl(fd_, VIDIOC_DQBUF, &b) < 0 && errno != EAGAIN) {
-          fail_streaming("VIDIOC_DQBUF", errno);
-        }
-        if (errno == EAGAIN) fail_streaming("poll", EIO);
-        requeue(b.index);
+        requeue(dq.buffer.index);
       }
       continue;  // woken for a buffer that was flagged bad, or spuriously
     }

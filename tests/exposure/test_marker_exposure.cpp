@@ -9,6 +9,7 @@
 
 #include <gtest/gtest.h>
 
+#include "daemon/bench/sim_frames.hpp"
 #include "daemon/capture/sim_scene.hpp"
 #include "daemon/capture/sim_source.hpp"
 #include "daemon/exposure/marker_exposure.hpp"
@@ -25,16 +26,6 @@ config::SimConfig still(double exposure, double noise = 2.0) {
   return sim;
 }
 
-model::Intrinsics intrinsics(const config::SimConfig& sim) {
-  model::Intrinsics k;
-  k.fx = sim.intrinsics[0];
-  k.skew = sim.intrinsics[1];
-  k.cx = sim.intrinsics[2];
-  k.fy = sim.intrinsics[3];
-  k.cy = sim.intrinsics[4];
-  return k;
-}
-
 struct LoopRun {
   MarkerLevels first, last;
   double first_depth_error_mm = 0, last_depth_error_mm = 0;
@@ -48,7 +39,8 @@ LoopRun run(const config::SimConfig& sim, const config::ExposureConfig& cfg, int
   config::CameraConfig cam;
   cam.loop = true;
   capture::SimSource source(cam, sim, config::TrackingConfig{});
-  tracking::MarkerTracker tracker(config::TrackingConfig{}, intrinsics(sim), model::Distortion{});
+  tracking::MarkerTracker tracker(config::TrackingConfig{}, bench::intrinsics_of(sim),
+                                  model::Distortion{});
   ExposureLoop loop(cfg, marker_cells("DICT_4X4_50"), log);
   loop.on_open(source);
   LoopRun r;
@@ -84,7 +76,8 @@ TEST(MeasureMarker, ReadsTheQuietZoneWhiteAndTheBorderBlack) {
   cv::Mat radiance, gray;
   scene.render(capture::sim_marker_pose(sim, 0), radiance);
   radiance.convertTo(gray, CV_8U);
-  tracking::MarkerTracker tracker(config::TrackingConfig{}, intrinsics(sim), model::Distortion{});
+  tracking::MarkerTracker tracker(config::TrackingConfig{}, bench::intrinsics_of(sim),
+                                  model::Distortion{});
   const tracking::TrackResult t = tracker.track(gray);
   ASSERT_TRUE(t.detected);
   const std::optional<MarkerLevels> m =

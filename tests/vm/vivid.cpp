@@ -14,16 +14,12 @@
 #include <stdexcept>
 #include <vector>
 
+#include "daemon/capture/v4l2_ioctl.hpp"
+
 namespace ostd::vm {
 namespace {
 
-int xioctl(int fd, unsigned long request, void* arg) {
-  int r;
-  do {
-    r = ::ioctl(fd, request, arg);
-  } while (r < 0 && errno == EINTR);
-  return r;
-}
+using capture::xioctl;
 
 [[noreturn]] void fail(const std::string& path, const std::string& what) {
   throw std::runtime_error(path + ": " + what + ": " + std::strerror(errno));
@@ -191,18 +187,10 @@ LoopWriter::LoopWriter(const VividNodes& nodes, int width, int height, int buffe
   req.memory = V4L2_MEMORY_MMAP;
   if (xioctl(fd_, VIDIOC_REQBUFS, &req) < 0) fail(nodes.output, "VIDIOC_REQBUFS output");
   for (uint32_t i = 0; i < req.count; ++i) {
-    v4l2_plane planes[VIDEO_MAX_PLANES]{};
-    v4l2_buffer b{};
-    b.type = type_;
-    b.memory = V4L2_MEMORY_MMAP;
-    b.index = i;
-    if (nodes.multiplanar) {
-      b.m.planes = planes;
-      b.length = 1;
-    }
-    if (xioctl(fd_, VIDIOC_QUERYBUF, &b) < 0) fail(nodes.output, "VIDIOC_QUERYBUF output");
-    const size_t length = nodes.multiplanar ? planes[0].length : b.length;
-    const off_t offset = nodes.multiplanar ? planes[0].m.mem_offset : b.m.offset;
+    capture::MmapBuffer q(type_, nodes.multiplanar, 1, i);
+    if (xioctl(fd_, VIDIOC_QUERYBUF, &q.buffer) < 0) fail(nodes.output, "VIDIOC_QUERYBUF output");
+    const size_t length = nodes.multiplanar ? q.planes[0].length : q.buffer.length;
+    const off_t offset = nodes.multiplanar ? q.planes[0].m.mem_offset : q.buffer.m.offset;
     void* p = ::mmap(nullptr, length, PROT_READ | PROT_WRITE, MAP_SHARED, fd_, offset);
     if (p == MAP_FAILED) fail(nodes.output, "mmap output");
     buffers_.push_back({p, length});
@@ -249,21 +237,11 @@ void LoopWriter::run() {
         }
       }
     }
-    v4l2_plane planes[VIDEO_MAX_PLANES]{};
-    v4l2_buffer b{};
-    b.type = type_;
-    b.memory = V4L2_MEMORY_MMAP;
-    b.index = index;
-    b.field = V4L2_FIELD_NONE;
+    capture::MmapBuffer b(type_, nodes_.multiplanar, 1, index);
+    b.buffer.field = V4L2_FIELD_NONE;
     const auto used = static_cast<uint32_t>(buffers_[index].length);
-    if (nodes_.multiplanar) {
-      planes[0].bytesused = used;
-      b.m.planes = planes;
-      b.length = 1;
-    } else {
-      b.bytesused = used;
-    }
-    return xioctl(fd_, VIDIOC_QBUF, &b) == 0;
+    (nodes_.multiplanar ? b.planes[0].bytesused : b.buffer.bytesused) = used;
+    return xioctl(fd_, VIDIOC_QBUF, &b.buffer) == 0;
   };
   auto stopped = [&](const std::string& what) {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -277,20 +255,13 @@ void LoopWriter::run() {
   while (!stop_) {
     pollfd p{fd_, POLLOUT, 0};
     if (::poll(&p, 1, 100) <= 0) continue;
-    v4l2_plane planes[VIDEO_MAX_PLANES]{};
-    v4l2_buffer b{};
-    b.type = type_;
-    b.memory = V4L2_MEMORY_MMAP;
-    if (nodes_.multiplanar) {
-      b.m.planes = planes;
-      b.length = 1;
-    }
-    if (xioctl(fd_, VIDIOC_DQBUF, &b) < 0) {
+    capture::MmapBuffer b(type_, nodes_.multiplanar, 1);
+    if (xioctl(fd_, VIDIOC_DQBUF, &b.buffer) < 0) {
       if (errno == EAGAIN) continue;
       return stopped("VIDIOC_DQBUF");
     }
     ++written_;
-    if (!queue(b.index)) return stopped("VIDIOC_QBUF");
+    if (!queue(b.buffer.index)) return stopped("VIDIOC_QBUF");
   }
 }
 
