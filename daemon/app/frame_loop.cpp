@@ -1,6 +1,5 @@
 #include "daemon/app/frame_loop.hpp"
 
-#include <algorithm>
 #include <array>
 #include <cctype>
 #include <chrono>
@@ -96,8 +95,8 @@ std::string no_camera_text(const capture::CameraDown& down) {
   const size_t colon = down.message.find(": ");
   std::string device = colon == std::string::npos ? down.message : down.message.substr(0, colon);
   // The attempt to come, as the journal names it.
-  return "NO CAMERA: " + reason + "\n" + device + " - attempt " +
-         std::to_string(down.attempt + 1) + " of " + std::to_string(down.max_attempts);
+  return "NO CAMERA: " + reason + "\n" + device + " - attempt " + std::to_string(down.attempt + 1) +
+         " of " + std::to_string(down.max_attempts);
 }
 
 }  // namespace
