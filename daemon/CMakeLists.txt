@@ -6,6 +6,8 @@ add_subdirectory(config)       # TOML config and case files → plain structs
 add_subdirectory(volume)       # CT and MR scans: DICOM series, NIfTI
 add_subdirectory(capture)      # frame sources: v4l2, images, video, sim
 add_subdirectory(tracking)     # ArUco detection and marker pose
+add_subdirectory(exposure)     # ostd's exposure loop, measured on the marker
+add_subdirectory(controls)     # GPIO buttons and the brightness
 add_subdirectory(service)      # sd_notify and the journal's fields
 add_subdirectory(control)      # the control socket and ostdctl
 add_subdirectory(push)         # bundles and releases for ostd push

@@ -9,7 +9,9 @@ set(OSTD_OVERLAY_SHADERS
   ${CMAKE_CURRENT_SOURCE_DIR}/shaders/volume.vert.glsl
   ${CMAKE_CURRENT_SOURCE_DIR}/shaders/volume.frag.glsl
   ${CMAKE_CURRENT_SOURCE_DIR}/shaders/composite.vert.glsl
-  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/composite.frag.glsl)
+  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/composite.frag.glsl
+  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/text.vert.glsl
+  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/text.frag.glsl)
 set(OSTD_OVERLAY_SHADERS_CPP ${CMAKE_CURRENT_BINARY_DIR}/shaders_embedded.cpp)
 add_custom_command(
   OUTPUT ${OSTD_OVERLAY_SHADERS_CPP}
@@ -19,8 +21,12 @@ add_custom_command(
   COMMENT "Embedding overlay shaders"
   VERBATIM)
 
+pkg_check_modules(DRM REQUIRED IMPORTED_TARGET libdrm)
+pkg_check_modules(GBM REQUIRED IMPORTED_TARGET gbm)
 add_library(ostd_overlay STATIC
   offscreen_display.cpp
+  drm_display.cpp
+  picture_buffer.cpp
   renderer.cpp
   volume_renderer.cpp
   gl_program.cpp
@@ -28,4 +34,4 @@ add_library(ostd_overlay STATIC
   ${OSTD_OVERLAY_SHADERS_CPP})
 target_link_libraries(ostd_overlay
   PUBLIC Eigen3::Eigen ostd_opencv ostd_common
-  PRIVATE PkgConfig::EGL PkgConfig::GLESV2 assimp::assimp)
+  PRIVATE PkgConfig::EGL PkgConfig::GLESV2 PkgConfig::DRM PkgConfig::GBM assimp::assimp)

@@ -10,5 +10,7 @@ extern const char* const kVolumeVert;
 extern const char* const kVolumeFrag;
 extern const char* const kCompositeVert;
 extern const char* const kCompositeFrag;
+extern const char* const kTextVert;  // the "no camera" message and other lines of text
+extern const char* const kTextFrag;
 
 }  // namespace ostd::overlay::shaders

@@ -11,10 +11,13 @@ add_subdirectory(calibration)
 add_subdirectory(config)
 add_subdirectory(capture)
 add_subdirectory(tracking)
+add_subdirectory(exposure)
+add_subdirectory(controls)
 add_subdirectory(overlay)
 add_subdirectory(volume)
 add_subdirectory(e2e)
 add_subdirectory(control)   # the control socket and ostdctl
 add_subdirectory(push)      # ostd push through a real sshd
 add_subdirectory(service)   # the unit's hardening; the daemon under a real systemd
+add_subdirectory(vm)        # run in the QEMU guest by `make vm-test`, not by ctest
 add_subdirectory(bench)     # `make bench`: figures, never pass/fail

@@ -1,11 +1,13 @@
 #include "daemon/app/frame_loop.hpp"
 
 #include <array>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <memory>
 #include <optional>
+#include <string>
 #include <system_error>
 #include <thread>
 #include <utility>
@@ -83,6 +85,18 @@ void print_status(std::ostream& out, double interval_s, const IntervalCounts& n,
       ms(stages.render.percentile(0.5)), ms(stages.present.percentile(0.5)),
       static_cast<unsigned long long>(dropped));
   out << line << std::endl;
+}
+
+// What the display says while the camera is down: the reason in capitals on the first
+// line, so it reads at a glance, and which device and how far the recovery is below.
+std::string no_camera_text(const capture::CameraDown& down) {
+  std::string reason = capture::to_string(down.fault);
+  for (char& c : reason) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+  const size_t colon = down.message.find(": ");
+  std::string device = colon == std::string::npos ? down.message : down.message.substr(0, colon);
+  // The attempt to come, as the journal names it.
+  return "NO CAMERA: " + reason + "\n" + device + " - attempt " + std::to_string(down.attempt + 1) +
+         " of " + std::to_string(down.max_attempts);
 }
 
 }  // namespace
@@ -169,6 +183,30 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     const int64_t t_wait = monotonic_us();
     std::optional<capture::Frame> frame = source.next();
     if (!frame) break;  // a finite source is done
+    const double brightness = options.poll_devices ? options.poll_devices() : options.brightness;
+    if (frame->down) {
+      // No picture: the camera is down and its source is opening it again. The display
+      // says why instead of showing nothing, and nothing of the case is drawn.
+      overlay::DrawParams down;
+      down.state = overlay::TrackingState::kNoCamera;
+      down.brightness = brightness;
+      down.message = no_camera_text(*frame->down);
+      renderer.draw(down);
+      display.present();
+      ++summary.no_camera;
+      if (!options.png.empty() && options.png_every > 0 &&
+          summary.no_camera % static_cast<uint64_t>(options.png_every) == 0) {
+        write_png_atomically(options.png, display.read_pixels());
+      }
+      const int64_t now = monotonic_us();
+      if (options.status != nullptr && now - t_status >= status_period_us) {
+        *options.status << "ostd: no camera: " << capture::to_string(frame->down->fault) << " ("
+                        << frame->down->attempt << " of " << frame->down->max_attempts
+                        << " attempts failed)" << std::endl;
+        t_status = now;
+      }
+      continue;
+    }
     stages.wait.add(monotonic_us() - t_wait);
 
     // A frame of another size than the calibration's is never tracked; the journal hears
@@ -188,6 +226,7 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
       stages.detect.add(tracked.detect_us);
       stages.pose.add(tracked.pose_us);
       rejected = tracked.detected && !tracked.verified;
+      if (options.after_tracking) options.after_tracking(*frame, tracked, source);
     }
 
     // The filtered pose, predicted to when this frame will be on the display: an optical
@@ -195,7 +234,7 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     // where the jaw will be, not where it was at the capture.
     const int64_t t_filter = monotonic_us();
     overlay::DrawParams params;
-    params.brightness = options.brightness;
+    params.brightness = brightness;
     const bool drawn = tracked.detected && tracked.verified;
     if (drawn) {
       // After a jump the previous poses are another pose's: nothing to smooth with.

@@ -39,6 +39,14 @@ struct LoopOptions {
   // When set, called after every presented frame with the counts so far (the soak
   // benchmark samples the process's memory from it).
   std::function<void(const LoopSummary&)> after_frame;
+  // The box's devices. When set, called once per picture before it is drawn: handles
+  // what the buttons did and returns the overlay's intensity (0..1), which then replaces
+  // `brightness`.
+  std::function<double()> poll_devices;
+  // When set, called with every camera frame and what the tracker found in it (the
+  // exposure loop measures the marker there and sets the source's exposure).
+  std::function<void(const capture::Frame&, const tracking::TrackResult&, capture::FrameSource&)>
+      after_tracking;
 };
 
 struct LoopSummary {
@@ -48,7 +56,8 @@ struct LoopSummary {
   // Frames with a pose that did not explain the frame (tracking::TrackResult::verified),
   // or whose size is not the calibration's: not drawn, shown as lost.
   uint64_t rejected = 0;
-  uint64_t dropped = 0;  // frames the source skipped to stay on the newest one
+  uint64_t dropped = 0;    // frames the source skipped to stay on the newest one
+  uint64_t no_camera = 0;  // pictures drawn in the "no camera" state (not in frames)
   int64_t latency_p50_us = 0;
   int64_t latency_p99_us = 0;
   double seconds = 0.0;

@@ -1,5 +1,7 @@
 #include "daemon/app/service_runtime.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <condition_variable>
 #include <csignal>
 #include <cstdint>
@@ -18,6 +20,7 @@
 #include "daemon/common/clock.hpp"
 #include "daemon/common/error.hpp"
 #include "daemon/control/control_server.hpp"
+#include "daemon/controls/brightness.hpp"
 #include "daemon/service/journal.hpp"
 #include "daemon/service/status_report.hpp"
 #include "daemon/service/systemd_notifier.hpp"
@@ -33,8 +36,6 @@ extern "C" void on_reload_signal(int /*signal*/) {
 
 // How many refusals `ostdctl status` shows, newest last.
 constexpr std::size_t kKeptErrors = 10;
-// One press of brightness up or down.
-constexpr double kBrightnessStep = 0.1;
 // A reload request waits this long for the frame loop to take the new config.
 constexpr auto kReloadTimeout = std::chrono::seconds(30);
 
@@ -117,7 +118,10 @@ class LogLines : public std::streambuf {
 
 struct ServiceRuntime::State : control::ControlHandler {
   State(const RunArgs& run_args, Session& first)
-      : args(run_args), session(&first), brightness(first.config.display.brightness) {
+      : args(run_args),
+        session(&first),
+        brightness(first.config.display.brightness),
+        brightness_steps(first.config.brightness.steps) {
     describe(first);
   }
 
@@ -195,19 +199,21 @@ struct ServiceRuntime::State : control::ControlHandler {
     return {{"ok", true}, {"status", s}};
   }
 
+  // The socket works in the buttons' steps (brightness.steps), so that both agree on
+  // what a level is; the loop applies it to the pipeline's brightness, which keeps it.
   nlohmann::json set_brightness(double value) override {
     std::lock_guard lock(mutex);
-    brightness = value;
-    brightness_changed = true;
-    interrupt.store(true);
-    return {{"ok", true}, {"brightness", brightness}};
+    return set_level_locked(static_cast<int>(std::lround(value * brightness_steps)));
   }
 
   nlohmann::json step_brightness(int steps) override {
     std::lock_guard lock(mutex);
-    const double stepped = brightness + kBrightnessStep * steps;
-    // Rounded to the step, so that ten presses from 0 reach exactly 1.
-    brightness = std::clamp(std::round(stepped / kBrightnessStep) * kBrightnessStep, 0.0, 1.0);
+    return set_level_locked(static_cast<int>(std::lround(brightness * brightness_steps)) + steps);
+  }
+
+  nlohmann::json set_level_locked(int level) {
+    level = std::clamp(level, 0, brightness_steps);
+    brightness = static_cast<double>(level) / brightness_steps;
     brightness_changed = true;
     interrupt.store(true);
     return {{"ok", true}, {"brightness", brightness}};
@@ -247,8 +253,9 @@ struct ServiceRuntime::State : control::ControlHandler {
   std::condition_variable reloaded;
   std::optional<service::StatusReport> report;
   uint64_t frames_total = 0;
-  double brightness;
-  bool brightness_changed = false;
+  double brightness;                // what is lit, as the pipeline's brightness last said
+  int brightness_steps;             // brightness.steps of the running config
+  bool brightness_changed = false;  // set over the socket, not yet applied by the loop
   std::deque<std::string> errors;
   std::filesystem::path config_file, config_resolved, calibration_file;
   std::string config_version, case_name;
@@ -329,16 +336,23 @@ LoopSummary ServiceRuntime::run(std::unique_ptr<DaemonPipeline>& pipeline,
       if (left <= 0) break;
       options.frames = static_cast<int>(left);
     }
+    controls::Brightness& brightness = pipeline->devices.brightness();
     {
       std::lock_guard lock(st.mutex);
-      options.brightness = st.brightness;
-      st.brightness_changed = false;
+      if (st.brightness_changed) {
+        brightness.set_level(static_cast<int>(std::lround(st.brightness * brightness.steps())));
+        st.brightness_changed = false;
+      }
+      st.brightness = brightness.share();
     }
     const uint64_t frames_before = total.frames;
-    options.after_frame = [&st, &stop, &ready_status, frames_before](const LoopSummary& s) {
+    options.after_frame = [&st, &stop, &ready_status, &brightness,
+                           frames_before](const LoopSummary& s) {
       {
         std::lock_guard lock(st.mutex);
         st.frames_total = frames_before + s.frames;
+        // The buttons change it too; a socket request not yet applied is newer.
+        if (!st.brightness_changed) st.brightness = brightness.share();
       }
       st.notifier.frame_presented(monotonic_us(), ready_status);
       if (stop.load()) st.interrupt.store(true);
@@ -380,8 +394,12 @@ LoopSummary ServiceRuntime::run(std::unique_ptr<DaemonPipeline>& pipeline,
       std::lock_guard lock(st.mutex);
       st.describe(*st.session);
       // A brightness set at the box stays unless the new config changes its own.
-      if (st.session->config.display.brightness != old_brightness)
+      st.brightness_steps = st.session->config.brightness.steps;
+      if (st.session->config.display.brightness != old_brightness) {
         st.brightness = st.session->config.display.brightness;
+      } else {
+        st.brightness_changed = true;  // the next generation gives it to the new pipeline
+      }
       reply = {{"ok", true},
                {"message", "reloaded " + st.config_resolved.string() + " (version " +
                                st.config_version + ", case \"" + st.case_name + "\")"},
