@@ -1,6 +1,8 @@
 # TOML config and case files → the plain structs of config.hpp and case.hpp. Only this
 # library sees TOML; every other module reads the structs.
-add_library(ostd_config STATIC config_parser.cpp)
+#   toml_checker  the generic part: typed readers, bounds, unknown keys, the file driver
+#   config_parser the config file;  case_parser the case file;  placement their geometry
+add_library(ostd_config STATIC toml_checker.cpp config_parser.cpp case_parser.cpp placement.cpp)
 target_link_libraries(ostd_config
   PUBLIC ostd_common
   PRIVATE tomlplusplus::tomlplusplus)

@@ -1,5 +1,6 @@
-# The common layer's code that is not header-only: the process memory figures.
-add_executable(test_common test_process_memory.cpp)
+# The common layer's code that is not header-only: the process memory figures and the
+# bounded reading of pushed files.
+add_executable(test_common test_process_memory.cpp test_bounded_file.cpp)
 target_link_libraries(test_common PRIVATE ostd_common GTest::gtest_main)
 # The prefix lets `ctest -R common` select this module's tests.
 gtest_discover_tests(test_common TEST_PREFIX "common.")

@@ -1,6 +1,8 @@
 // The case parser: a good case gives its objects with resolved meshes and placements, each
 // mistake is reported with FILE:LINE and the object's key, and the placement matrix is
-// T = Trans · Rz · Ry · Rx.
+// T = Trans · Rz · Ry · Rx (daemon/config/placement.hpp).
+#include <sys/stat.h>
+
 #include <array>
 #include <string>
 #include <vector>
@@ -270,6 +272,43 @@ TEST(CaseFileMissing, NamesTheFileAndTheOsError) {
   EXPECT_EQ(messages(parsed.problems),
             std::vector<std::string>{(dir.path() / "case.toml").string() +
                                      ": cannot read case file: No such file or directory"});
+}
+
+// ---- input hardening ------------------------------------------------------------------
+
+TEST_F(CaseFile, PlacementsAreBoundedLikeTheGeometryTheyAre) {
+  const std::string base = "name = \"c\"\n[[object]]\nname = \"a\"\nmesh = \"jaw.ply\"\n";
+  EXPECT_EQ(only_problem(base + "position_mm = [0, 1e300, 0]\n"),
+            file() + ":5: object[0].position_mm[1]: expected a number from -10000 to 10000 (y), "
+                     "got 1e+300");
+  EXPECT_EQ(only_problem(base + "rotation_deg = [0, 0, -720]\n"),
+            file() + ":5: object[0].rotation_deg[2]: expected a number from -360 to 360 "
+                     "(about z), got -720");
+  EXPECT_EQ(only_problem(base + "[[marker]]\nid = 0\nsize_mm = 50\nposition_mm = [nan, 0, 0]\n"),
+            file() + ":8: marker[0].position_mm[0]: expected a finite number from -10000 to "
+                     "10000 (x), got nan");
+  EXPECT_TRUE(parse(base + "position_mm = [-10000, 10000, 0]\nrotation_deg = [360, -360, 0]\n")
+                  .problems.empty());
+}
+
+TEST(CaseFileHardening, AFifoOrADeviceIsRefusedWithoutBeingRead) {
+  const test_support::TempDir dir;
+  const fs::path fifo = dir.path() / "case.toml";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  EXPECT_EQ(messages(parse_case_file(fifo).problems),
+            std::vector<std::string>{fifo.string() +
+                                     ": cannot read case file: not a regular file (a FIFO)"});
+  EXPECT_EQ(messages(parse_case_file("/dev/zero").problems),
+            std::vector<std::string>{
+                "/dev/zero: cannot read case file: not a regular file (a character device)"});
+}
+
+TEST(CaseFileHardening, AFileOverTheCapIsRefusedBeforeParsing) {
+  const test_support::TempDir dir;
+  const fs::path file = dir.write("case.toml", std::string(kMaxCaseBytes + 1, '#'));
+  EXPECT_EQ(messages(parse_case_file(file).problems),
+            std::vector<std::string>{file.string() +
+                                     ": case file too large: 1048577 bytes (at most 1 MiB)"});
 }
 
 TEST(ShippedExampleCase, ParsesWithoutProblemsIfPresent) {

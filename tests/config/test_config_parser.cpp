@@ -1,6 +1,8 @@
 // The config parser: the shipped file is clean and equals the struct defaults, and every
 // kind of mistake a person makes in ostd.toml gives a message that names the file, the
 // line, the full key and what was expected.
+#include <sys/stat.h>
+
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -478,6 +480,115 @@ path = "circle"
                 f + ":9: display.brightnes: unknown key; did you mean display.brightness?",
                 f + ":11: sim.path: expected one of xy-table, static, got \"circle\"",
             }));
+}
+
+// ---- input hardening: what a pushed file can be besides a config ---------------------
+
+TEST(ConfigHardening, AFifoIsRefusedWithoutWaitingForAWriter) {
+  const test_support::TempDir dir;
+  const fs::path fifo = dir.path() / "ostd.toml";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  EXPECT_EQ(messages(parse_config_file(fifo).problems),
+            std::vector<std::string>{fifo.string() +
+                                     ": cannot read config file: not a regular file (a FIFO)"});
+}
+
+TEST(ConfigHardening, DevZeroIsRefusedInsteadOfReadUntilMemoryRunsOut) {
+  EXPECT_EQ(messages(parse_config_file("/dev/zero").problems),
+            std::vector<std::string>{
+                "/dev/zero: cannot read config file: not a regular file (a character device)"});
+}
+
+TEST(ConfigHardening, AFileOverTheCapIsRefusedBeforeParsing) {
+  const test_support::TempDir dir;
+  const fs::path file = dir.write("ostd.toml", std::string(kMaxConfigBytes + 1, ' '));
+  EXPECT_EQ(messages(parse_config_file(file).problems),
+            std::vector<std::string>{file.string() +
+                                     ": config file too large: 1048577 bytes (at most 1 MiB)"});
+}
+
+// toml++ frees the tables of a dotted key by recursion; 400 000 parts overflowed the
+// stack (a crash), so such a key is refused before toml++ sees it, wherever it is.
+TEST(ConfigHardening, AKeyOfTooManyDottedPartsIsRefusedAtItsLine) {
+  std::string parts = "a";
+  for (int i = 0; i < 400000; ++i) parts += ".a";
+  const std::string expected =
+      "test.toml:3: a key of more than 32 dotted parts (no key here has more than two); "
+      "refused before parsing";
+  EXPECT_EQ(only_problem("[run]\nframes = 1\n" + parts + " = 1\n"), expected);
+  EXPECT_EQ(only_problem("[run]\nframes = 1\n[" + parts + "]\n"), expected);
+  EXPECT_EQ(only_problem("[run]\nframes = 1\nx = { b = 1, " + parts + " = 2 }\n"), expected);
+  // 32 parts is still TOML for the parser to judge: an unknown table, not a refusal.
+  std::string thirty_two = "a";
+  for (int i = 1; i < 32; ++i) thirty_two += ".a";
+  EXPECT_EQ(only_problem(thirty_two + " = 1\n"),
+            "test.toml:1: a: unknown table; allowed at the top level: calibration, case, "
+            "camera, tracking, filter, display, sim, run");
+}
+
+TEST(ConfigHardening, DotsInValuesStringsAndCommentsAreNotKeyParts) {
+  std::string many_dots(200, '.');
+  std::string floats = "[";
+  for (int i = 0; i < 40; ++i) floats += std::string(i ? ", " : "") + "1.5";
+  floats += "]";
+  const std::string text = "# " + many_dots + "\n[display]\npng = \"" + many_dots +
+                           "png\"\n[sim]\n" + "center_mm = [1.5,\n 2.5]  # " + many_dots +
+                           "\n";
+  EXPECT_EQ(problems_of(text), std::vector<std::string>{});
+  // A multi-line string may hold anything, a header-like line of dots included.
+  EXPECT_EQ(only_problem("x = \"\"\"\n[" + many_dots + "]\n\"\"\"\n"),
+            "test.toml:1: x: unknown key; allowed at the top level: calibration, case, camera, "
+            "tracking, filter, display, sim, run");
+  EXPECT_EQ(only_problem("x = " + floats + "\n").rfind("test.toml:1: x: unknown key", 0), 0u);
+}
+
+TEST(ConfigHardening, ALineOfFiftyThousandSpacesIsABlankLine) {
+  EXPECT_EQ(problems_of(std::string(50000, ' ') + "\n[run]\nframes = 2\n"),
+            std::vector<std::string>{});
+}
+
+TEST(ConfigHardening, AHugeUnknownKeyIsReportedShortAndWithoutASuggestionSearch) {
+  const std::string key(100000, 'k');
+  const std::string problem = only_problem("[run]\n" + key + " = 1\n");
+  EXPECT_LT(problem.size(), 300u);
+  EXPECT_EQ(problem.rfind("test.toml:2: run." + std::string(60, 'k'), 0), 0u) << problem;
+  EXPECT_NE(problem.find("unknown key; allowed here: frames, status_interval_s"),
+            std::string::npos);
+}
+
+TEST(ConfigHardening, AHugeStringIsShownByItsStartAndLength) {
+  const std::string problem = only_problem("[camera]\nsource = \"" + std::string(5000, 'x') + "\"\n");
+  EXPECT_LT(problem.size(), 400u);
+  EXPECT_NE(problem.find("... (5000 characters)"), std::string::npos) << problem;
+}
+
+TEST(ConfigHardening, IntegersAreRangeCheckedWithoutWrapping) {
+  // 4294967297 is 2^32 + 1: cast to int it would be 1.
+  EXPECT_EQ(only_problem("[camera]\nwidth = 4294967297\n"),
+            "test.toml:2: camera.width: expected an integer from 16 to 8192, got 4294967297");
+  EXPECT_EQ(only_problem("[display]\npng_every = 9223372036854775807\n"),
+            "test.toml:2: display.png_every: expected an integer of at least 0, got "
+            "9223372036854775807 (too large for this key)");
+  // Past int64 is not an integer TOML can hold: a syntax error at its line.
+  EXPECT_EQ(only_problem("[run]\nframes = 99999999999999999999\n").rfind("test.toml:2: TOML syntax error", 0),
+            0u);
+}
+
+TEST(ConfigKeyLines, GiveTheLineOfEveryKeyWritten) {
+  const Parsed<Config> parsed =
+      parse_config_text("\n\ncase = \"c.toml\"\n[camera]\nwidth = 640\n", "test.toml");
+  ASSERT_TRUE(parsed.value.has_value());
+  EXPECT_EQ(parsed.line_of("case"), 3);
+  EXPECT_EQ(parsed.line_of("camera"), 4);
+  EXPECT_EQ(parsed.line_of("camera.width"), 5);
+  EXPECT_EQ(parsed.line_of("calibration"), 0);  // not written: its default
+}
+
+TEST(CameraSourceProblem, IsTheCheckOfCameraSource) {
+  EXPECT_EQ(camera_source_problem("sim:"), "");
+  EXPECT_EQ(camera_source_problem("images:frames"), "");
+  EXPECT_EQ(camera_source_problem(""), "unknown scheme");
+  EXPECT_EQ(camera_source_problem("video:"), "video: needs a file, e.g. video:run.mp4");
 }
 
 // ---- the pieces ----------------------------------------------------------------------
