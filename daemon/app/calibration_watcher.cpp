@@ -9,6 +9,7 @@
 #include <string>
 #include <utility>
 
+#include "daemon/calibration/calibration_store.hpp"
 #include "daemon/common/clock.hpp"
 #include "daemon/common/error.hpp"
 
@@ -34,24 +35,29 @@ std::string size_text(int w, int h) {
 
 CalibrationWatcher::CalibrationWatcher(std::filesystem::path file)
     : file_(std::move(file)), name_(file_.filename().string()) {
+  std::error_code ec;
   const std::filesystem::path dir = file_.parent_path().empty() ? "." : file_.parent_path();
+  dir_ = std::filesystem::absolute(dir, ec).lexically_normal();
+  if (ec) dir_ = dir;
+  if (dir_.filename().empty()) dir_ = dir_.parent_path();  // "/etc/ostd/" → "/etc/ostd"
+  dir_name_ = dir_.filename().string();
   inotify_fd_ = ::inotify_init1(IN_NONBLOCK | IN_CLOEXEC);
-  if (inotify_fd_ >= 0 &&
-      ::inotify_add_watch(inotify_fd_, dir.c_str(), IN_CLOSE_WRITE | IN_MOVED_TO) < 0) {
-    ::close(inotify_fd_);
-    inotify_fd_ = -1;
+  if (inotify_fd_ < 0) {
+    fall_back_to_polling();
+    return;
   }
-  if (inotify_fd_ < 0) fall_back_to_polling();
+  arm();
+  next_poll_us_ = monotonic_us() + kPollPeriodUs;
 }
 
 CalibrationWatcher::~CalibrationWatcher() {
   if (inotify_fd_ >= 0) ::close(inotify_fd_);
 }
 
-CalibrationWatcher::Identity CalibrationWatcher::identity() const {
+CalibrationWatcher::Identity CalibrationWatcher::identity(const std::filesystem::path& path) {
   struct stat st {};
   Identity id;
-  if (::stat(file_.c_str(), &st) != 0) return id;
+  if (::stat(path.c_str(), &st) != 0) return id;
   id.exists = true;
   id.device = st.st_dev;
   id.inode = st.st_ino;
@@ -60,10 +66,41 @@ CalibrationWatcher::Identity CalibrationWatcher::identity() const {
   return id;
 }
 
+bool CalibrationWatcher::arm() {
+  // Old watches go first; their IN_IGNORED events carry the old descriptors, which no
+  // longer match and so are not taken for a loss of the new ones.
+  if (dir_watch_ >= 0) ::inotify_rm_watch(inotify_fd_, dir_watch_);
+  if (parent_watch_ >= 0) ::inotify_rm_watch(inotify_fd_, parent_watch_);
+  dir_watch_ = parent_watch_ = -1;
+  const std::filesystem::path parent = dir_.parent_path();
+  if (!parent.empty() && parent != dir_) {
+    parent_watch_ = ::inotify_add_watch(inotify_fd_, parent.c_str(),
+                                        IN_CREATE | IN_MOVED_TO | IN_MOVED_FROM | IN_DELETE |
+                                            IN_MOVE_SELF | IN_DELETE_SELF | IN_ONLYDIR);
+  }
+  // The identity is taken before the watch is added: if the folder is replaced in
+  // between, the next check sees a folder other than the recorded one and arms again.
+  watched_dir_ = identity(dir_);
+  if (!watched_dir_.exists) return false;
+  dir_watch_ = ::inotify_add_watch(inotify_fd_, dir_.c_str(),
+                                   IN_CLOSE_WRITE | IN_MOVED_TO | IN_MOVE_SELF | IN_DELETE_SELF |
+                                       IN_ONLYDIR);
+  if (dir_watch_ < 0) {
+    if (errno == ENOENT || errno == ENOTDIR) {
+      watched_dir_ = Identity{};  // gone again: the parent's watch or the check sees it return
+      return false;
+    }
+    fall_back_to_polling();  // no watches left (ENOSPC) or not allowed: stat instead
+    return false;
+  }
+  return identity(file_).exists;
+}
+
 void CalibrationWatcher::fall_back_to_polling() {
   if (inotify_fd_ >= 0) ::close(inotify_fd_);
   inotify_fd_ = -1;
-  last_ = identity();
+  dir_watch_ = parent_watch_ = -1;
+  last_ = identity(file_);
   next_poll_us_ = monotonic_us() + kPollPeriodUs;
 }
 
@@ -72,7 +109,7 @@ bool CalibrationWatcher::changed() {
     const int64_t now = monotonic_us();
     if (now < next_poll_us_) return false;
     next_poll_us_ = now + kPollPeriodUs;
-    const Identity id = identity();
+    const Identity id = identity(file_);
     // A file that is missing for a moment is not a change to act on; its return is.
     if (id == last_ || !id.exists) {
       last_ = id;
@@ -82,22 +119,35 @@ bool CalibrationWatcher::changed() {
     return true;
   }
   bool hit = false;
-  bool lost_watch = false;
+  bool rearm = false;  // the folder at the path may not be the one watched any more
   alignas(struct inotify_event) char buf[4096];
   for (;;) {
     const ssize_t n = ::read(inotify_fd_, buf, sizeof buf);
     if (n <= 0) break;  // EAGAIN: nothing more queued
     for (ssize_t at = 0; at < n;) {
       const auto* event = reinterpret_cast<const struct inotify_event*>(buf + at);
-      if ((event->mask & IN_Q_OVERFLOW) != 0) hit = true;      // events were lost: look anyway
-      if ((event->mask & IN_IGNORED) != 0) lost_watch = true;  // the folder went away
-      if (event->len > 0 && name_ == event->name) hit = true;
       at += static_cast<ssize_t>(sizeof(struct inotify_event) + event->len);
+      if ((event->mask & IN_Q_OVERFLOW) != 0) {  // events were lost: look at everything
+        hit = true;
+        rearm = true;
+        continue;
+      }
+      const bool lost = (event->mask & (IN_IGNORED | IN_MOVE_SELF | IN_DELETE_SELF)) != 0;
+      if (event->wd == dir_watch_) {
+        if (lost) rearm = true;
+        if (event->len > 0 && name_ == event->name) hit = true;
+      } else if (event->wd == parent_watch_) {
+        if (lost || (event->len > 0 && dir_name_ == event->name)) rearm = true;
+      }
     }
   }
-  // A folder that was removed or unmounted can come back as a new inode, which the old
-  // watch would never see; polling its path does.
-  if (lost_watch) fall_back_to_polling();
+  const int64_t now = monotonic_us();
+  if (!rearm && now >= next_poll_us_) {
+    // What no event tells: a folder higher up renamed, a file system mounted over it.
+    next_poll_us_ = now + kPollPeriodUs;
+    rearm = !identity(dir_).same_object(watched_dir_);
+  }
+  if (rearm && arm()) hit = true;
   return hit;
 }
 
@@ -108,7 +158,13 @@ CalibrationReloader::CalibrationReloader(std::filesystem::path file,
       watcher_(file_),
       tracking_(std::move(tracking)),
       layout_(std::move(layout)),
-      log_(log) {}
+      log_(log) {
+  // The daemon starting is when the store's leftovers are cleaned: temporary files of
+  // writers killed mid-write, which would otherwise pile up for ever.
+  for (const std::filesystem::path& removed : calibration::CalibrationStore(file_).remove_leftovers())
+    log_ << "ostd: removed " << removed.string() << ", left by a calibration writer that was stopped"
+         << std::endl;
+}
 
 std::optional<CalibrationUpdate> CalibrationReloader::poll(const model::Calibration& in_use) {
   const bool first = std::exchange(first_, false);
@@ -116,8 +172,13 @@ std::optional<CalibrationUpdate> CalibrationReloader::poll(const model::Calibrat
 
   const std::string where = file_.string();
   const auto refuse = [&](std::string why) -> std::optional<CalibrationUpdate> {
-    // The loader's messages start with the file's path, which the line names already.
-    if (why.rfind(where + ": ", 0) == 0) why.erase(0, where.size() + 2);
+    // The loader's messages start with the file's path, which the line names already;
+    // "FILE:LINE: why" keeps its line.
+    if (why.rfind(where + ": ", 0) == 0) {
+      why.erase(0, where.size() + 2);
+    } else if (why.rfind(where + ":", 0) == 0) {
+      why = "line " + why.substr(where.size() + 1);
+    }
     log_ << "ostd: calibration " << where << " refused: " << why << "; keeping the previous one"
          << std::endl;
     refused_last_ = true;

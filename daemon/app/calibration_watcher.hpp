@@ -21,8 +21,12 @@ namespace ostd::app {
 // Tells whether a file has been written or replaced. inotify on the file's folder, for
 // IN_CLOSE_WRITE (written in place and closed) and IN_MOVED_TO (renamed into place, as
 // every atomic writer does) of that name: a watch on the file itself would follow the old
-// inode away on the first rename. Without inotify (the per-user limit of instances is
-// used up, say) it compares the file's inode, size and mtime every 0.5 s instead.
+// inode away on the first rename. The folder itself can go too (renamed away and made
+// again, replaced by another one renamed over it, removed): a watch on its parent sees its
+// name come and go, and the folder's path is checked twice a second besides, so the watch
+// always follows the configured path, never an inode that used to be there. Without
+// inotify (the per-user limit of instances is used up, say) it compares the file's inode,
+// size and mtime every 0.5 s instead.
 class CalibrationWatcher {
  public:
   explicit CalibrationWatcher(std::filesystem::path file);
@@ -30,7 +34,7 @@ class CalibrationWatcher {
   CalibrationWatcher(const CalibrationWatcher&) = delete;
   CalibrationWatcher& operator=(const CalibrationWatcher&) = delete;
 
-  // Never blocks: one read(2) that returns at once, or a stat(2) twice a second. True
+  // Never blocks: one read(2) that returns at once, and a stat(2) twice a second. True
   // once for any number of changes since the previous call.
   bool changed();
 
@@ -40,14 +44,24 @@ class CalibrationWatcher {
     uint64_t device = 0, inode = 0;
     int64_t size = 0, mtime_ns = 0;
     bool operator==(const Identity&) const = default;
+    bool same_object(const Identity& o) const {
+      return exists == o.exists && device == o.device && inode == o.inode;
+    }
   };
-  Identity identity() const;
+  static Identity identity(const std::filesystem::path& path);
+  // Watches the folder now at the configured path (and its parent); true when a
+  // folder is there and holds the file, i.e. when what the path names may be new.
+  bool arm();
   void fall_back_to_polling();
 
   std::filesystem::path file_;
-  std::string name_;  // the file name inotify reports
+  std::filesystem::path dir_;  // absolute
+  std::string name_;           // the file name inotify reports
+  std::string dir_name_;       // the folder's name as its parent's watch reports it
   int inotify_fd_ = -1;
-  Identity last_;
+  int dir_watch_ = -1, parent_watch_ = -1;
+  Identity watched_dir_;  // the folder dir_watch_ is on (exists false: none)
+  Identity last_;         // polling: the file as last seen
   int64_t next_poll_us_ = 0;
 };
 

@@ -1,6 +1,7 @@
 # Calibration files (OpenCV YAML) ↔ model::Calibration, checked on load and on save.
 add_library(ostd_calibration STATIC
   calibration_file.cpp
+  yaml_limits.cpp
   calibration_store.cpp
   camera_calibration.cpp
   calibration_report.cpp

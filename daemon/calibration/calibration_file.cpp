@@ -8,7 +8,6 @@
 #include <cmath>
 #include <cstring>
 #include <ctime>
-#include <fstream>
 #include <sstream>
 #include <string_view>
 #include <vector>
@@ -16,6 +15,8 @@
 #include <Eigen/SVD>
 #include <opencv2/core.hpp>
 
+#include "daemon/calibration/yaml_limits.hpp"
+#include "daemon/common/bounded_file.hpp"
 #include "daemon/common/error.hpp"
 #include "daemon/model/transform.hpp"
 
@@ -25,9 +26,14 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// A calibration is a few hundred bytes; anything this large is the wrong file, and
-// refusing it keeps a mistaken path (a log, an image) from being read into memory.
-constexpr std::uintmax_t kMaxFileBytes = 1 << 20;
+// Bounds of the numbers a calibration holds, beyond being finite: what a camera or a
+// display can be. Each is far outside any real device, and keeps what check-config calls
+// valid inside what the renderer can draw (a scale factor of 1e300 made the depth of
+// Eq. 10 overflow).
+constexpr double kMaxPixels = 1e6;        // |entries of K| in pixels
+constexpr double kMaxTranslationMm = 1e5;  // T_eye_cam: 100 m
+constexpr double kMaxScaleFactor = 1000;   // Eq. 8: the paper's device has 4.7
+constexpr int kMinImageSide = 16, kMaxImageSide = 8192;  // the bounds of camera.width/height
 
 // Singular values below this fraction of the largest count as zero when checking the
 // rank of display_projection: far above double rounding, far below any usable projection
@@ -39,6 +45,10 @@ std::string format_number(double v) {
   out.precision(10);
   out << v;
   return out.str();
+}
+
+std::string integer_range(int lo, int hi) {
+  return "an integer from " + std::to_string(lo) + " to " + std::to_string(hi);
 }
 
 // What a node holds, for "expected X, got Y" messages.
@@ -79,10 +89,10 @@ class Reader {
     return static_cast<int>(n);
   }
 
-  int positive_integer(const char* key) const {
-    const std::string expected = "an integer > 0";
+  int integer_in(const char* key, int lo, int hi) const {
+    const std::string expected = integer_range(lo, hi);
     const int v = integer(key, expected);
-    if (v <= 0) fail(key, "expected " + expected + ", got " + std::to_string(v));
+    if (v < lo || v > hi) fail(key, "expected " + expected + ", got " + std::to_string(v));
     return v;
   }
 
@@ -172,22 +182,24 @@ void validate(const std::string& where, const model::Calibration& c) {
     throw Error(where + ": " + std::string(key) + ": " + what);
   };
   const model::Intrinsics& k = c.camera;
-  if (!(std::isfinite(k.fx) && std::isfinite(k.fy) && std::isfinite(k.cx) && std::isfinite(k.cy) &&
-        std::isfinite(k.skew)) ||
+  const auto pixels = [](double v) { return std::isfinite(v) && std::abs(v) <= kMaxPixels; };
+  if (!(pixels(k.fx) && pixels(k.fy) && pixels(k.cx) && pixels(k.cy) && pixels(k.skew)) ||
       !(k.fx > 0.0) || !(k.fy > 0.0)) {
-    fail("camera_matrix", "expected a 3×3 matrix with fx, fy > 0, got fx = " + format_number(k.fx) +
-                              ", fy = " + format_number(k.fy));
+    fail("camera_matrix", "expected a 3×3 matrix with fx, fy > 0 (every entry within ±" +
+                              format_number(kMaxPixels) + " px), got fx = " + format_number(k.fx) +
+                              ", fy = " + format_number(k.fy) + ", cx = " + format_number(k.cx) +
+                              ", cy = " + format_number(k.cy) + ", skew = " + format_number(k.skew));
   }
   const model::Distortion& d = c.distortion;
   if (!(std::isfinite(d.k1) && std::isfinite(d.k2) && std::isfinite(d.p1) && std::isfinite(d.p2) &&
         std::isfinite(d.k3))) {
     fail("distortion_coefficients", "expected a 1×5 matrix (k1 k2 p1 p2 k3) of finite numbers");
   }
-  const auto positive = [&](const char* key, int v) {
-    if (v <= 0) fail(key, "expected an integer > 0, got " + std::to_string(v));
+  const auto in_range = [&](const char* key, int v, int lo, int hi) {
+    if (v < lo || v > hi) fail(key, "expected " + integer_range(lo, hi) + ", got " + std::to_string(v));
   };
-  positive("image_width", c.image_width);
-  positive("image_height", c.image_height);
+  in_range("image_width", c.image_width, kMinImageSide, kMaxImageSide);
+  in_range("image_height", c.image_height, kMinImageSide, kMaxImageSide);
   if (!model::is_rigid(c.T_eye_cam)) {
     const Eigen::Matrix3d R = c.T_eye_cam.topLeftCorner<3, 3>();
     std::ostringstream got;
@@ -199,11 +211,22 @@ void validate(const std::string& where, const model::Calibration& c) {
          "expected a rigid transform (R orthonormal, det R = +1, last row 0 0 0 1, within " +
              format_number(model::kRigidTolerance) + "), got " + got.str());
   }
-  if (!(std::isfinite(c.scale_factor) && c.scale_factor > 0.0)) {
-    fail("scale_factor", "expected a number > 0, got " + format_number(c.scale_factor));
+  if (c.T_eye_cam.topRightCorner<3, 1>().cwiseAbs().maxCoeff() > kMaxTranslationMm) {
+    fail("T_eye_cam", "expected a translation within " + format_number(kMaxTranslationMm) +
+                          " mm, got (" + format_number(c.T_eye_cam(0, 3)) + ", " +
+                          format_number(c.T_eye_cam(1, 3)) + ", " + format_number(c.T_eye_cam(2, 3)) +
+                          ")");
   }
-  positive("display_width", c.display_width);
-  positive("display_height", c.display_height);
+  if (!(std::isfinite(c.scale_factor) && c.scale_factor > 0.0 &&
+        c.scale_factor <= kMaxScaleFactor)) {
+    fail("scale_factor", "expected a number > 0 and at most " + format_number(kMaxScaleFactor) +
+                             ", got " + format_number(c.scale_factor));
+  }
+  // The renderer's real limit (GL_MAX_RENDERBUFFER_SIZE) needs a GL context and is
+  // checked where the display opens; this bound is what every GL ES 3 device ostd runs on
+  // is expected to draw, so that check-config's "valid" holds there too.
+  in_range("display_width", c.display_width, 1, kMaxDisplaySide);
+  in_range("display_height", c.display_height, 1, kMaxDisplaySide);
   if (c.P_display_cam) {
     const Eigen::Matrix<double, 3, 4>& P = *c.P_display_cam;
     const std::string expected = "a 3×4 matrix of rank 3 (display pixels ← tracking-camera mm)";
@@ -262,6 +285,11 @@ CalibrationRecord parse(const std::string& where, const std::string& text) {
   if (text.rfind("%YAML", 0) != 0) {
     throw Error(where + ": expected an OpenCV YAML file, whose first line is %YAML:1.0");
   }
+  if (text.size() > kMaxCalibrationBytes) {
+    throw Error(where + ": calibration too large: " + describe_bytes(text.size()) + " (at most " +
+                describe_bytes(kMaxCalibrationBytes) + ")");
+  }
+  check_yaml_limits(where, text);
   CalibrationRecord record;
   model::Calibration& c = record.calibration;
   try {
@@ -295,8 +323,8 @@ CalibrationRecord parse(const std::string& where, const std::string& text) {
                                          "a 1×5 matrix (k1 k2 p1 p2 k3)", /*either_way=*/true);
     c.distortion = {D(0), D(1), D(2), D(3), D(4)};
 
-    c.image_width = in.positive_integer("image_width");
-    c.image_height = in.positive_integer("image_height");
+    c.image_width = in.integer_in("image_width", kMinImageSide, kMaxImageSide);
+    c.image_height = in.integer_in("image_height", kMinImageSide, kMaxImageSide);
 
     if (in.has("display_projection")) {
       const cv::Mat_<double> P = in.matrix("display_projection", 3, 4,
@@ -319,8 +347,8 @@ CalibrationRecord parse(const std::string& where, const std::string& text) {
     if (geometry_required || in.has("scale_factor")) {
       c.scale_factor = in.number("scale_factor", "a number > 0");
     }
-    c.display_width = in.positive_integer("display_width");
-    c.display_height = in.positive_integer("display_height");
+    c.display_width = in.integer_in("display_width", 1, kMaxDisplaySide);
+    c.display_height = in.integer_in("display_height", 1, kMaxDisplaySide);
   } catch (const cv::Exception& e) {
     // OpenCV's parser reports truncated or corrupt YAML by throwing; its err text says
     // what it choked on, and the file name makes it actionable.
@@ -331,21 +359,7 @@ CalibrationRecord parse(const std::string& where, const std::string& text) {
 }
 
 std::string read_file(const fs::path& path) {
-  const std::string where = path.string();
-  std::error_code ec;
-  const fs::file_status status = fs::status(path, ec);
-  if (ec || !fs::exists(status)) throw Error(where + ": cannot read: no such file");
-  if (!fs::is_regular_file(status)) throw Error(where + ": cannot read: not a regular file");
-  const std::uintmax_t size = fs::file_size(path, ec);
-  if (!ec && size > kMaxFileBytes) {
-    throw Error(where + ": too large for a calibration file (" + std::to_string(size) + " bytes)");
-  }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(where + ": cannot read: " + std::strerror(errno));
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (in.bad()) throw Error(where + ": cannot read: " + std::strerror(errno));
-  return text.str();
+  return read_bounded_file(path, "calibration", kMaxCalibrationBytes);
 }
 
 // Writes a matrix row by row, as !!opencv-matrix lays out its data.

@@ -2,6 +2,7 @@
 // A calibration on disk ↔ model::Calibration. The file is YAML as cv::FileStorage reads
 // and writes it (`%YAML:1.0`), so OpenCV's own tools and scripts can produce it; its keys
 // are documented in config/calibration/README.md.
+#include <cstdint>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -15,6 +16,14 @@ namespace ostd::calibration {
 // that means what a file without them always meant, so every version 1 file keeps its
 // meaning and the version stays 1.
 inline constexpr int kSchemaVersion = 1;
+
+// A calibration is a few KiB (with a solver's residuals); anything larger is the wrong
+// file, and is refused before it is read (so is anything that is not a regular file).
+inline constexpr std::uintmax_t kMaxCalibrationBytes = 256 * 1024;
+// The largest display side a calibration may name, in pixels: what every GL ES 3 device
+// ostd runs on is expected to draw (4K microdisplays are 3840 wide). The device's own
+// limit, GL_MAX_RENDERBUFFER_SIZE, is checked when the display opens.
+inline constexpr int kMaxDisplaySide = 4096;
 
 // What the file says about a calibration besides the model: where it came from and what
 // it was made for. Kept out of model::Calibration, which is the maths and nothing else.
@@ -41,7 +50,9 @@ bool same_record(const CalibrationRecord& a, const CalibrationRecord& b);
 // starts with the path and names the key and what was expected, e.g.
 // "config/calibration/paper-device.yaml: scale_factor: expected a number > 0, got -1".
 // A file that cannot be opened or parsed (truncated, corrupt, not YAML) is such an error
-// too, never a crash.
+// too, never a crash: only a regular file of at most kMaxCalibrationBytes is read, and its
+// text must keep the limits of yaml_limits.hpp (nesting, duplicate keys, integers) before
+// OpenCV parses it.
 model::Calibration load_calibration(const std::filesystem::path& path);
 CalibrationRecord load_calibration_record(const std::filesystem::path& path);
 

@@ -119,7 +119,9 @@ bool is_leftover_temporary(const std::string& name) {
 // released by the kernel when its holder dies, so a killed writer never blocks the next.
 class CalibrationStore::Lock {
  public:
-  explicit Lock(const fs::path& dir) {
+  // Waits up to 10 s for the lock, or with `wait` false takes it only if it is free
+  // (held() says whether it was).
+  explicit Lock(const fs::path& dir, bool wait = true) {
     const fs::path path = dir / ".lock";
     fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
     if (fd_ < 0)
@@ -127,9 +129,13 @@ class CalibrationStore::Lock {
     // Bounded, so that a writer stuck on a dead disk gives a message instead of a hang.
     constexpr int kAttempts = 1000;
     for (int attempt = 0;; ++attempt) {
-      if (::flock(fd_, LOCK_EX | LOCK_NB) == 0) return;
+      if (::flock(fd_, LOCK_EX | LOCK_NB) == 0) {
+        held_ = true;
+        return;
+      }
       const int err = errno;
       if (err == EINTR) continue;
+      if (!wait && err == EWOULDBLOCK) return;
       if (err != EWOULDBLOCK || attempt >= kAttempts) {
         ::close(fd_);
         throw Error(path.string() + ": cannot lock the calibration store: " +
@@ -143,8 +149,11 @@ class CalibrationStore::Lock {
   Lock(const Lock&) = delete;
   Lock& operator=(const Lock&) = delete;
 
+  bool held() const { return held_; }
+
  private:
   int fd_ = -1;
+  bool held_ = false;
 };
 
 CalibrationStore::CalibrationStore(fs::path current_file, std::size_t keep)
@@ -255,16 +264,35 @@ std::string CalibrationStore::add_to_history(const std::string& text, const std:
   return id;
 }
 
-void CalibrationStore::remove_leftover_temporary_files() const {
+std::vector<fs::path> CalibrationStore::remove_leftover_temporary_files() const {
+  std::vector<fs::path> removed;
+  const auto remove = [&](const fs::path& file) {
+    std::error_code ec;
+    if (fs::remove(file, ec)) removed.push_back(file);
+  };
   const std::string prefix = "." + current_file_.filename().string() + ".tmp-";
   std::error_code ec;
   const fs::path folder = current_file_.parent_path().empty() ? "." : current_file_.parent_path();
   for (fs::directory_iterator it(folder, ec), end; !ec && it != end; it.increment(ec)) {
-    if (it->path().filename().string().rfind(prefix, 0) == 0) fs::remove(it->path(), ec);
+    if (it->path().filename().string().rfind(prefix, 0) == 0) remove(it->path());
   }
   ec.clear();
   for (fs::directory_iterator it(history_dir(), ec), end; !ec && it != end; it.increment(ec)) {
-    if (is_leftover_temporary(it->path().filename().string())) fs::remove(it->path(), ec);
+    if (is_leftover_temporary(it->path().filename().string())) remove(it->path());
+  }
+  return removed;
+}
+
+std::vector<fs::path> CalibrationStore::remove_leftovers() const {
+  try {
+    std::error_code ec;
+    // Writers lock the store in history/; without it, no writer of the store has run.
+    if (!fs::is_directory(history_dir(), ec)) return remove_leftover_temporary_files();
+    const Lock lock(history_dir(), /*wait=*/false);
+    if (!lock.held()) return {};
+    return remove_leftover_temporary_files();
+  } catch (const Error&) {
+    return {};  // a read-only folder, say: nothing can be removed, and nothing is lost
   }
 }
 

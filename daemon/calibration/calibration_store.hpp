@@ -86,6 +86,13 @@ class CalibrationStore {
   // the same content, so that "previous" afterwards undoes it.
   RollbackResult rollback(const std::string& which);
 
+  // What writers killed mid-write leave behind: their temporary files, in the folder and
+  // in history/. The daemon calls this when it starts, so that they do not pile up; a
+  // commit or rollback removes them too. Done only while no writer holds the store (one
+  // that does is using its temporary file), and never throws: it returns the files it
+  // removed, none when the store is busy or there is nothing to remove.
+  std::vector<std::filesystem::path> remove_leftovers() const;
+
  private:
   class Lock;
 
@@ -99,7 +106,7 @@ class CalibrationStore {
   // A readable current file that matches no history entry is copied into history before
   // it is replaced, so that it can be rolled back to.
   void save_current_if_not_in_history(const StoreListing& listing);
-  void remove_leftover_temporary_files() const;
+  std::vector<std::filesystem::path> remove_leftover_temporary_files() const;
   void prune_history() const;
 
   std::filesystem::path current_file_;

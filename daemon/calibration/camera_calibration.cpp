@@ -14,6 +14,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "daemon/calibration/yaml_limits.hpp"
 #include "daemon/common/aruco_dictionary.hpp"
 
 namespace ostd::calibration {
@@ -511,6 +512,8 @@ ImportedIntrinsics import_intrinsics(const fs::path& path) {
   // first line; an OpenCV file (YAML with that line, or XML) is read as it is.
   const bool opencv_header = text.rfind("%YAML", 0) == 0 || text.rfind("<?xml", 0) == 0;
   if (!opencv_header) text = "%YAML:1.0\n---\n" + text;
+  // OpenCV's YAML parser recurses per nesting level: a calibration's limits first.
+  if (text.rfind("<?xml", 0) != 0) check_yaml_limits(where, text);
 
   ImportedIntrinsics out;
   try {

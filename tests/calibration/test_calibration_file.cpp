@@ -1,6 +1,7 @@
 // Calibration files: round trip, the shipped paper device, and that every kind of bad
 // file is refused with a message naming the file, the key and what was expected.
 #include <stdlib.h>
+#include <sys/stat.h>
 
 #include <filesystem>
 #include <fstream>
@@ -194,7 +195,7 @@ TEST_F(CalibrationFile, SaveIntoAMissingFolderNamesTheFile) {
 
 TEST_F(CalibrationFile, MissingFileIsNamed) {
   const fs::path p = dir / "absent.yaml";
-  EXPECT_EQ(load_error(p), p.string() + ": cannot read: no such file");
+  EXPECT_EQ(load_error(p), p.string() + ": cannot read calibration: No such file or directory");
 }
 
 TEST_F(CalibrationFile, EachMissingKeyIsNamed) {
@@ -265,16 +266,19 @@ TEST_F(CalibrationFile, ScaleFactorMustBePositive) {
               AllOf(StartsWith(prefix), HasSubstr("got the string \"big\"")));
 }
 
-TEST_F(CalibrationFile, SizesMustBePositiveIntegers) {
+TEST_F(CalibrationFile, SizesAreIntegersWithinWhatACameraAndADisplayCanBe) {
   const std::string bad = (dir / "bad.yaml").string();
   EXPECT_THAT(error_for(replace(paper_text, "display_width: 430", "display_width: 0")),
-              StartsWith(bad + ": display_width: expected an integer > 0, got 0"));
+              StartsWith(bad + ": display_width: expected an integer from 1 to 4096, got 0"));
   EXPECT_THAT(error_for(replace(paper_text, "display_height: 240", "display_height: -240")),
-              StartsWith(bad + ": display_height: expected an integer > 0, got -240"));
+              StartsWith(bad + ": display_height: expected an integer from 1 to 4096, got -240"));
+  EXPECT_THAT(error_for(replace(paper_text, "display_width: 430", "display_width: 4097")),
+              StartsWith(bad + ": display_width: expected an integer from 1 to 4096, got 4097"));
   EXPECT_THAT(error_for(replace(paper_text, "image_width: 640", "image_width: 640.5")),
-              StartsWith(bad + ": image_width: expected an integer > 0, got the number 640.5"));
+              StartsWith(bad + ": image_width: expected an integer from 16 to 8192, got the "
+                               "number 640.5"));
   EXPECT_THAT(error_for(replace(paper_text, "image_height: 480", "image_height: 0")),
-              StartsWith(bad + ": image_height: expected an integer > 0"));
+              StartsWith(bad + ": image_height: expected an integer from 16 to 8192, got 0"));
 }
 
 TEST_F(CalibrationFile, UnknownSchemaVersionIsRefused) {
@@ -321,7 +325,8 @@ TEST_F(CalibrationFile, EveryTruncationOfTheShippedFileIsRefusedOrLoadsNeverCras
       load_calibration(p);
       ++loaded;
     } catch (const Error& e) {
-      EXPECT_THAT(e.what(), StartsWith(p.string() + ": ")) << "cut at byte " << n;
+      // "FILE: why" or, where the limits of the YAML text found it, "FILE:LINE: why".
+      EXPECT_THAT(e.what(), StartsWith(p.string() + ":")) << "cut at byte " << n;
     }
   }
   // Only cuts inside the trailing "display_height: 240\n" can still load ("24", "2", "240").
@@ -463,6 +468,94 @@ TEST_F(CalibrationFile, IdsAndResidualsAreChecked) {
                               "residuals:\n   rms_px: 0.25\n   rms_mm: 0.1\ndisplay_width: 430")),
             "");
   EXPECT_EQ(load_calibration_record(dir / "bad.yaml").rms_px, 0.25);
+}
+
+
+// ---- input hardening: limits before OpenCV's parser sees a byte -----------------------
+
+// OpenCV's YAML parser recursed once per level: 40 000 levels (80 KB) overflowed the stack.
+TEST_F(CalibrationFile, DeepNestingIsRefusedAtItsLineBeforeOpenCvParsesIt) {
+  const std::string bad = (dir / "bad.yaml").string();
+  const std::string nested =
+      "%YAML:1.0\n---\nschema_version: 1\nx: " + std::string(40000, '[') + std::string(40000, ']') + "\n";
+  EXPECT_EQ(error_for(nested),
+            bad + ":4: nested more than 16 levels deep (a calibration is four); refused before "
+                  "parsing");
+  std::string dashes = "%YAML:1.0\n---\nx: ";
+  for (int i = 0; i < 40000; ++i) dashes += "- ";
+  EXPECT_THAT(error_for(dashes + "1\n"), StartsWith(bad + ":3: nested more than 16 levels"));
+  std::string keys = "%YAML:1.0\n---\n";
+  for (int i = 0; i < 40000; ++i) keys += "a: ";
+  EXPECT_THAT(error_for(keys + "1\n"), StartsWith(bad + ":3: nested more than 16 levels"));
+  std::string indented = "%YAML:1.0\n---\n";
+  for (int i = 0; i < 20; ++i) indented += std::string(i, ' ') + "k" + std::to_string(i) + ":\n";
+  EXPECT_THAT(error_for(indented), StartsWith(bad + ":19: nested more than 16 levels"));
+  // Flow collections spanning lines count as one nesting.
+  EXPECT_THAT(error_for("%YAML:1.0\n---\nx: [\n [ {a: " + std::string(20, '[') + "\n"),
+              StartsWith(bad + ":4: nested more than 16 levels"));
+}
+
+TEST_F(CalibrationFile, AKeyWrittenTwiceIsRefusedNamingBothLines) {
+  const std::string bad = (dir / "bad.yaml").string();
+  EXPECT_EQ(error_for(paper_text + "scale_factor: 2.0\n"),
+            bad + ":42: scale_factor: written twice in one mapping (also on line 39); which one "
+                  "is meant cannot be told, so neither is taken");
+  EXPECT_EQ(error_for(replace(paper_text, "   rows: 3\n", "   rows: 3\n   rows: 3\n")),
+            bad + ":19: rows: written twice in one mapping (also on line 18); which one is "
+                  "meant cannot be told, so neither is taken");
+  EXPECT_THAT(error_for(replace(paper_text, "display_width: 430",
+                                "residuals: {rms_px: 0.5, rms_px: 0.25}\ndisplay_width: 430")),
+              StartsWith(bad + ":40: rms_px: written twice in one mapping (also on line 40)"));
+  // The same key in two different mappings is not a duplicate: every matrix has rows.
+  EXPECT_EQ(error_for(paper_text), "");
+}
+
+TEST_F(CalibrationFile, IntegersOutsideIntOrWithALeadingZeroAreRefusedNotWrapped) {
+  const std::string bad = (dir / "bad.yaml").string();
+  // 4294967297 = 2^32 + 1: OpenCV stores it in an int, where it is 1.
+  EXPECT_EQ(error_for(replace(paper_text, "display_width: 430", "display_width: 4294967297")),
+            bad + ":40: display_width: integer 4294967297 is out of range (-2147483648 to "
+                  "2147483647)");
+  EXPECT_EQ(error_for(replace(paper_text, "   rows: 3", "   rows: -99999999999")),
+            bad + ":18: rows: integer -99999999999 is out of range (-2147483648 to 2147483647)");
+  EXPECT_EQ(error_for(replace(paper_text, "image_width: 640", "image_width: 0640")),
+            bad + ":29: image_width: integer 0640 has a leading zero, which OpenCV reads as "
+                  "octal; write it without");
+  EXPECT_EQ(error_for(replace(paper_text, "data: [ 0., 0., 0., 0., 0. ]",
+                              "data: [ 0, 0, 0, 0, 99999999999 ]")),
+            bad + ":28: data: integer 99999999999 is out of range (-2147483648 to 2147483647)");
+}
+
+TEST_F(CalibrationFile, NumbersBeyondAnyCameraOrDisplayAreRefused) {
+  const std::string bad = (dir / "bad.yaml").string();
+  EXPECT_EQ(error_for(replace(paper_text, "scale_factor: 4.71428", "scale_factor: 1e300")),
+            bad + ": scale_factor: expected a number > 0 and at most 1000, got 1e+300");
+  EXPECT_EQ(error_for(replace(paper_text, "scale_factor: 4.71428", "scale_factor: 1000")), "");
+  EXPECT_THAT(error_for(replace(paper_text, "520.7812, -0.1944", "5.2e7, -0.1944")),
+              StartsWith(bad + ": camera_matrix: expected a 3×3 matrix with fx, fy > 0 (every "
+                               "entry within ±1000000 px), got fx = 52000000"));
+  EXPECT_EQ(error_for(replace(paper_text, "-121.241", "-1.2e6")),
+            bad + ": T_eye_cam: expected a translation within 100000 mm, got (-1200000, 2.0144, "
+                  "-20.8211)");
+}
+
+TEST_F(CalibrationFile, TagsOtherThanOpenCvMatricesAreRefused) {
+  EXPECT_EQ(error_for(replace(paper_text, "display_width: 430",
+                              "blob: !!binary |\n   AAAA\ndisplay_width: 430")),
+            (dir / "bad.yaml").string() +
+                ":40: tag !!binary is not one a calibration uses (matrices are !!opencv-matrix)");
+}
+
+TEST_F(CalibrationFile, OnlyARegularFileWithinTheCapIsRead) {
+  const fs::path fifo = dir / "fifo.yaml";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  EXPECT_EQ(load_error(fifo), fifo.string() + ": cannot read calibration: not a regular file (a FIFO)");
+  EXPECT_EQ(load_error("/dev/zero"),
+            "/dev/zero: cannot read calibration: not a regular file (a character device)");
+  const fs::path big = dir / "big.yaml";
+  write(big, paper_text + "# " + std::string(kMaxCalibrationBytes, 'x') + "\n");
+  EXPECT_THAT(load_error(big), StartsWith(big.string() + ": calibration too large: "));
+  EXPECT_THAT(load_error(big), HasSubstr("(at most 256 KiB)"));
 }
 
 }  // namespace

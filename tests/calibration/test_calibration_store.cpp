@@ -1,7 +1,9 @@
 // The calibration store: commit, list, show and rollback; the history keeps the last N;
 // a bad file is refused and never replaces the current one; and a writer killed at any
 // moment never leaves a current calibration that cannot be read.
+#include <fcntl.h>
 #include <signal.h>
+#include <sys/file.h>
 #include <stdlib.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -343,6 +345,47 @@ TEST_F(Store, LeftoverTemporaryFilesAreIgnoredAndRemovedByTheNextCommit) {
   }
 }
 
+TEST_F(Store, LeftoversOfKilledWritersAreRemovedWhenNoWriterHoldsTheStore) {
+  CalibrationStore store(current);
+  store.commit(record(1));
+  const fs::path in_folder = dir / ".current.yaml.tmp-AbC123";
+  const fs::path in_history = dir / "history" / ".20260101T000000.000000Z-eye.yaml.tmp-XyZ789";
+  write(in_folder, "%YAML:1.0\nhalf a fi");
+  write(in_history, "%YAML:1.0\nha");
+  write(dir / ".other.yaml.tmp-Keep12", "another file's temporary: not this store's");
+  {
+    // A writer holding the store is using its temporary files: they stay.
+    const int fd = ::open((dir / "history" / ".lock").c_str(), O_RDWR);
+    ASSERT_GE(fd, 0);
+    ASSERT_EQ(::flock(fd, LOCK_EX), 0);
+    EXPECT_TRUE(store.remove_leftovers().empty());
+    EXPECT_TRUE(fs::exists(in_folder));
+    ::close(fd);
+  }
+  std::vector<fs::path> removed = store.remove_leftovers();
+  std::sort(removed.begin(), removed.end());
+  EXPECT_EQ(removed, (std::vector<fs::path>{in_folder, in_history}));
+  EXPECT_FALSE(fs::exists(in_folder));
+  EXPECT_FALSE(fs::exists(in_history));
+  EXPECT_TRUE(fs::exists(dir / ".other.yaml.tmp-Keep12"));
+  EXPECT_TRUE(store.remove_leftovers().empty());
+  EXPECT_EQ(store.list().history.size(), 1u);
+}
+
+// A history file nested 40 000 levels deep crashed `calibration list` and every start of
+// the daemon; it is one skipped entry with its line, and the good entries stay usable.
+TEST_F(Store, ADeeplyNestedHistoryFileIsSkippedWithItsLine) {
+  CalibrationStore store(current);
+  store.commit(record(1));
+  const fs::path deep = dir / "history" / "20200101T000000.000000Z-deep.yaml";
+  write(deep, "%YAML:1.0\n---\nx: " + std::string(40000, '[') + "\n");
+  const StoreListing l = store.list();
+  ASSERT_EQ(l.skipped.size(), 1u);
+  EXPECT_THAT(l.skipped[0].message, StartsWith(deep.string() + ":3: nested more than 16 levels"));
+  EXPECT_EQ(l.history.size(), 1u);
+  EXPECT_THROW(store.rollback("20200101"), Error);
+}
+
 TEST_F(Store, AMissingFolderIsAClearError) {
   CalibrationStore store(dir / "nowhere" / "current.yaml");
   try {
@@ -354,7 +397,7 @@ TEST_F(Store, AMissingFolderIsAClearError) {
   EXPECT_THROW(store.rollback("previous"), Error);
   const StoreListing l = store.list();
   EXPECT_FALSE(l.current.has_value());
-  EXPECT_THAT(l.current_problem, HasSubstr("no such file"));
+  EXPECT_THAT(l.current_problem, HasSubstr("No such file or directory"));
 }
 
 // The property the store exists for. A child commits calibrations in a loop and is

@@ -112,5 +112,72 @@ TEST_F(Watcher, ReloaderRefusesBadAndMismatchedFilesAndSaysSo) {
   EXPECT_THAT(log.str(), HasSubstr("ostd: calibration reloaded from "));
 }
 
+
+// The folder of the calibration replaced under the watcher: renamed away and made again,
+// or replaced by another folder renamed over it. The watcher follows the path.
+TEST_F(Watcher, FollowsThePathWhenItsFolderIsRenamedAwayAndMadeAgain) {
+  const fs::path store = dir / "store", moved = dir / "moved";
+  fs::create_directory(store);
+  const fs::path current = store / "current.yaml";
+  calibration::save_calibration(current, valid(), "eye");
+  CalibrationWatcher watcher(current);
+  EXPECT_FALSE(watcher.changed());
+
+  fs::rename(store, moved);
+  EXPECT_FALSE(watcher.changed()) << "no file at the path: nothing to reload";
+  fs::create_directory(store);
+  EXPECT_FALSE(watcher.changed()) << "a new, empty folder: still nothing";
+  calibration::save_calibration(current, valid(), "eye");
+  EXPECT_TRUE(watcher.changed()) << "the new folder is watched";
+  EXPECT_FALSE(watcher.changed());
+
+  calibration::save_calibration(moved / "current.yaml", valid(), "eye");
+  EXPECT_FALSE(watcher.changed()) << "the old folder, wherever it went, is not the path";
+  write(current, "%YAML:1.0\n");
+  EXPECT_TRUE(watcher.changed());
+}
+
+TEST_F(Watcher, FollowsThePathWhenAnotherFolderIsRenamedOverIt) {
+  const fs::path store = dir / "store", staging = dir / "staging";
+  fs::create_directory(store);
+  fs::create_directory(staging);
+  const fs::path current = store / "current.yaml";
+  calibration::save_calibration(current, valid(), "eye");
+  calibration::save_calibration(staging / "current.yaml", valid(), "spaam");
+  CalibrationWatcher watcher(current);
+  EXPECT_FALSE(watcher.changed());
+
+  fs::rename(store, dir / "old");
+  fs::rename(staging, store);  // a whole configuration folder pushed and swapped in
+  EXPECT_TRUE(watcher.changed());
+  write(current, "%YAML:1.0\n");
+  EXPECT_TRUE(watcher.changed()) << "writes into the swapped-in folder are seen";
+  fs::remove_all(store);
+  EXPECT_FALSE(watcher.changed()) << "removed: nothing to reload";
+  fs::create_directory(store);
+  calibration::save_calibration(current, valid(), "eye");
+  EXPECT_TRUE(watcher.changed());
+}
+
+TEST_F(Watcher, TheReloaderRemovesTemporaryFilesOfKilledWritersWhenTheDaemonStarts) {
+  write(dir / ".current.yaml.tmp-AbC123", "%YAML:1.0\nhalf a fi");
+  std::ostringstream log;
+  const CalibrationReloader reloader(file, config::TrackingConfig{}, log);
+  EXPECT_FALSE(fs::exists(dir / ".current.yaml.tmp-AbC123"));
+  EXPECT_EQ(log.str(), "ostd: removed " + (dir / ".current.yaml.tmp-AbC123").string() +
+                           ", left by a calibration writer that was stopped\n");
+}
+
+TEST_F(Watcher, ARefusalAtALineOfTheFileSaysTheLine) {
+  std::ostringstream log;
+  CalibrationReloader reloader(file, config::TrackingConfig{}, log);
+  EXPECT_FALSE(reloader.poll(valid()).has_value());
+  write(file, "%YAML:1.0\n---\nx: " + std::string(40000, '[') + "\n");
+  EXPECT_FALSE(reloader.poll(valid()).has_value());
+  EXPECT_EQ(log.str(), "ostd: calibration " + file.string() +
+                           " refused: line 3: nested more than 16 levels deep (a calibration is "
+                           "four); refused before parsing; keeping the previous one\n");
+}
+
 }  // namespace
 }  // namespace ostd::app
