@@ -19,6 +19,7 @@ add_library(ostd_overlay STATIC
   offscreen_display.cpp
   renderer.cpp
   mesh_loader.cpp
+  mesh_check.cpp
   ${OSTD_OVERLAY_SHADERS_CPP})
 target_link_libraries(ostd_overlay
   PUBLIC Eigen3::Eigen ostd_opencv ostd_common

@@ -1,19 +1,24 @@
-// Loads a case's meshes through Assimp, so whatever a dental CAD package exports (PLY,
-// STL, OBJ, ...) works, and flattens the file's node tree into one triangle list.
+// Loads a case's meshes through Assimp, so what dental CAD packages export (PLY, STL,
+// OBJ) works, and flattens the file's node tree into one triangle list. The bytes are
+// read within a size cap and checked first (mesh_check.hpp); Assimp gets them from
+// memory, so what was checked is what it reads.
 #include <assimp/config.h>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 #include <assimp/Importer.hpp>
 
 #include <cmath>
-#include <fstream>
-#include <sstream>
+#include <optional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <Eigen/Geometry>
 
+#include "daemon/common/bounded_file.hpp"
 #include "daemon/common/error.hpp"
 #include "overlay/mesh.hpp"
+#include "overlay/mesh_check.hpp"
 
 namespace ostd::overlay {
 namespace {
@@ -76,71 +81,100 @@ void make_normals_unit(Mesh& mesh) {
   }
 }
 
-// Assimp 5.2's PLY reader spins for ever on a header line it does not know, so a PLY
-// header is checked here first: "ply", a format line, only the header keywords of the
-// PLY specification, and an end_header within the first 64 KiB.
-void check_ply_header(const std::filesystem::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  if (!in) return;  // Assimp reports a file it cannot open
-  std::string head(64 * 1024, '\0');
-  in.read(head.data(), static_cast<std::streamsize>(head.size()));
-  head.resize(static_cast<std::size_t>(in.gcount()));
-  const bool named_ply = file.extension() == ".ply" || file.extension() == ".PLY";
-  if (head.rfind("ply", 0) != 0) {
-    if (named_ply)
-      throw Error("mesh " + file.string() + ": not a PLY file (it does not start with \"ply\")");
-    return;
-  }
-  std::istringstream lines(head);
-  std::string line;
-  std::getline(lines, line);  // "ply"
-  bool has_format = false;
-  for (int number = 2; std::getline(lines, line); ++number) {
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    std::istringstream words(line);
-    std::string keyword;
-    words >> keyword;
-    if (keyword == "end_header") {
-      if (!has_format) throw Error("mesh " + file.string() + ": PLY header has no format line");
-      return;
+// What Assimp's import step made, checked before its post-processing runs on it: the
+// bytes were checked already (mesh_check.hpp), so this guards against a reader of
+// Assimp's that makes of them something else than they say.
+void check_scene(const aiScene& scene, const std::string& name) {
+  const auto fail = [&](const std::string& why) {
+    throw Error("mesh " + name + ": Assimp's reading of it is inconsistent: " + why);
+  };
+  if (scene.mNumMeshes > 0 && scene.mMeshes == nullptr) fail("meshes missing");
+  for (unsigned m = 0; m < scene.mNumMeshes; ++m) {
+    const aiMesh* mesh = scene.mMeshes[m];
+    if (mesh == nullptr || (mesh->mNumVertices > 0 && mesh->mVertices == nullptr) ||
+        (mesh->mNumFaces > 0 && mesh->mFaces == nullptr)) {
+      fail("mesh " + std::to_string(m) + " without its arrays");
     }
-    if (keyword == "format") {
-      std::string kind;
-      words >> kind;
-      if (kind != "ascii" && kind != "binary_little_endian" && kind != "binary_big_endian") {
-        throw Error("mesh " + file.string() + ":" + std::to_string(number) +
-                    ": PLY format must be ascii, binary_little_endian or binary_big_endian");
+    for (unsigned v = 0; v < mesh->mNumVertices; ++v) {
+      const aiVector3D& p = mesh->mVertices[v];
+      if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) {
+        fail("a vertex that is not finite");
       }
-      has_format = true;
-    } else if (keyword != "comment" && keyword != "obj_info" && keyword != "element" &&
-               keyword != "property") {
-      throw Error("mesh " + file.string() + ":" + std::to_string(number) +
-                  ": not a PLY header line (expected format, comment, element, property or "
-                  "end_header): \"" +
-                  line.substr(0, 60) + "\"");
+    }
+    for (unsigned f = 0; f < mesh->mNumFaces; ++f) {
+      const aiFace& face = mesh->mFaces[f];
+      if (face.mNumIndices == 0 || face.mIndices == nullptr) fail("an empty face");
+      for (unsigned i = 0; i < face.mNumIndices; ++i) {
+        if (face.mIndices[i] >= mesh->mNumVertices) fail("a face index past the vertices");
+      }
     }
   }
-  throw Error("mesh " + file.string() + ": PLY header has no end_header in its first 64 KiB");
+  // The node tree, without recursion: every node's meshes exist, and it is not deep.
+  constexpr int kMaxDepth = 64;
+  std::vector<std::pair<const aiNode*, int>> stack = {{scene.mRootNode, 0}};
+  while (!stack.empty()) {
+    const auto [node, depth] = stack.back();
+    stack.pop_back();
+    if (depth > kMaxDepth) fail("a node tree deeper than " + std::to_string(kMaxDepth));
+    for (unsigned m = 0; m < node->mNumMeshes; ++m) {
+      if (node->mMeshes[m] >= scene.mNumMeshes) fail("a node naming a mesh that is not there");
+    }
+    for (unsigned c = 0; c < node->mNumChildren; ++c) {
+      if (node->mChildren[c] == nullptr) fail("a missing node");
+      stack.emplace_back(node->mChildren[c], depth + 1);
+    }
+  }
+}
+
+const char* assimp_hint(MeshFormat format) {
+  switch (format) {
+    case MeshFormat::kPly:
+      return "ply";
+    case MeshFormat::kStl:
+      return "stl";
+    case MeshFormat::kObj:
+      return "obj";
+  }
+  return "";
 }
 
 }  // namespace
 
 Mesh load_mesh(const std::filesystem::path& file) {
   const std::string name = file.string();
-  check_ply_header(file);
+  const std::optional<MeshFormat> format = mesh_format_of(file.filename().string());
+  if (!format) {
+    throw Error("mesh " + name + ": not a mesh format ostd reads (expected a " +
+                std::string(kMeshFormats) + " file)");
+  }
+  std::string problem;
+  const std::optional<std::string> bytes =
+      try_read_bounded_file(file, "mesh", kMaxMeshBytes, problem);
+  if (!bytes) throw Error("mesh " + name + ": " + problem);
+  return load_mesh_from_memory(*bytes, *format, name);
+}
+
+Mesh load_mesh_from_memory(std::string_view bytes, MeshFormat format, const std::string& name) {
+  check_mesh_bytes(bytes, format, name);
+  const std::string obj = format == MeshFormat::kObj ? without_obj_material_libraries(bytes) : "";
+  const std::string_view data = format == MeshFormat::kObj ? std::string_view(obj) : bytes;
+
   Assimp::Importer importer;
   // Drop points and lines: a surface renderer cannot draw them, and a file holding only
   // those then counts as having no triangles.
   importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE,
                               aiPrimitiveType_POINT | aiPrimitiveType_LINE);
-  const aiScene* scene =
-      importer.ReadFile(name, aiProcess_Triangulate | aiProcess_JoinIdenticalVertices |
-                                  aiProcess_GenSmoothNormals | aiProcess_SortByPType);
+  // Imported without post-processing first, so that check_scene sees what the reader
+  // made before any step of Assimp's works on it.
+  const aiScene* scene = importer.ReadFileFromMemory(data.data(), data.size(), 0, assimp_hint(format));
   if (scene == nullptr || scene->mRootNode == nullptr) {
-    std::error_code error;
-    const bool exists = std::filesystem::exists(file, error);
-    throw Error("mesh " + name + (exists ? "" : " (no such file)") +
-                ": Assimp cannot read it: " + importer.GetErrorString());
+    throw Error("mesh " + name + ": Assimp cannot read it: " + importer.GetErrorString());
+  }
+  check_scene(*scene, name);
+  scene = importer.ApplyPostProcessing(aiProcess_Triangulate | aiProcess_JoinIdenticalVertices |
+                                       aiProcess_GenSmoothNormals | aiProcess_SortByPType);
+  if (scene == nullptr || scene->mRootNode == nullptr) {
+    throw Error("mesh " + name + ": Assimp cannot process it: " + importer.GetErrorString());
   }
   Mesh mesh;
   append_node(*scene, *scene->mRootNode, Eigen::Matrix4f::Identity(), mesh);

@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "daemon/capture/file_sources.hpp"
+#include "daemon/common/bounded_file.hpp"
 #include "daemon/common/clock.hpp"
 #include "daemon/common/error.hpp"
 
@@ -14,17 +15,22 @@ namespace fs = std::filesystem;
 
 VideoSource::VideoSource(const std::string& uri, const fs::path& file, bool loop)
     : uri_(uri), file_(file), loop_(loop) {
-  std::error_code ec;
-  const fs::file_status st = fs::status(file_, ec);
-  if (ec || !fs::exists(st)) {
-    throw Error(uri_ + ": cannot open: " + (ec ? ec.message() : "No such file or directory"));
+  // FFmpeg would block on a FIFO and read a device for ever: a regular file only.
+  if (const std::string problem = bounded_file_problem(file_, "video", kMaxVideoBytes);
+      !problem.empty()) {
+    throw Error(uri_ + ": " + problem);
   }
-  if (fs::is_directory(st)) throw Error(uri_ + ": cannot open: Is a directory");
   open();
-  width_ = static_cast<int>(cap_.get(cv::CAP_PROP_FRAME_WIDTH));
-  height_ = static_cast<int>(cap_.get(cv::CAP_PROP_FRAME_HEIGHT));
+  width_ = pending_.cols;
+  height_ = pending_.rows;
+  if (const std::string problem = frame_size_problem(width_, height_); !problem.empty()) {
+    throw Error(uri_ + ": frames of " + problem);
+  }
   fps_ = cap_.get(cv::CAP_PROP_FPS);
-  frame_count_ = static_cast<int64_t>(std::llround(cap_.get(cv::CAP_PROP_FRAME_COUNT)));
+  const double count = cap_.get(cv::CAP_PROP_FRAME_COUNT);
+  frame_count_ = std::isfinite(count) && count > 0 && count < 1e12
+                     ? static_cast<int64_t>(std::llround(count))
+                     : 0;
 }
 
 void VideoSource::open() {
@@ -38,6 +44,7 @@ void VideoSource::open() {
   if (!cap_.read(pending_) || pending_.empty()) {
     throw Error(uri_ + ": no decodable frame in " + file_.string());
   }
+  frames_this_pass_ = 0;
 }
 
 std::optional<Frame> VideoSource::next() {
@@ -46,12 +53,25 @@ std::optional<Frame> VideoSource::next() {
     bgr = pending_;
     pending_ = cv::Mat();
   } else if (!cap_.read(bgr) || bgr.empty()) {
+    // The container says how many frames it holds; fewer means the file was cut short
+    // (a copy that failed), and its last frame may be half decoded: refused, not played.
+    if (frame_count_ > 0 && frames_this_pass_ < frame_count_) {
+      throw Error(uri_ + ": " + file_.string() + " ends after " +
+                  std::to_string(frames_this_pass_) + " of the " + std::to_string(frame_count_) +
+                  " frames its container states (cut short?)");
+    }
     if (!loop_) return std::nullopt;
     open();
     bgr = pending_;
     pending_ = cv::Mat();
   }
   Frame f;
+  if (bgr.cols != width_ || bgr.rows != height_) {
+    throw Error(uri_ + ": frame " + std::to_string(frames_this_pass_) + " is " +
+                std::to_string(bgr.cols) + "×" + std::to_string(bgr.rows) + ", the first was " +
+                std::to_string(width_) + "×" + std::to_string(height_));
+  }
+  ++frames_this_pass_;
   if (bgr.channels() == 1) {
     f.gray = bgr;  // VideoCapture hands out a new Mat per read, so no copy is needed
   } else {

@@ -129,12 +129,12 @@ std::string read_bounded_file(const std::filesystem::path& file, std::string_vie
   return std::move(*bytes);
 }
 
-void check_bounded_file(const std::filesystem::path& file, std::string_view what,
-                        std::uintmax_t max_bytes) {
+std::string bounded_file_problem(const std::filesystem::path& file, std::string_view what,
+                                 std::uintmax_t max_bytes) {
   struct stat st {};
   std::string problem;
   const Descriptor fd(open_checked(file, what, max_bytes, st, problem));
-  if (fd.get() < 0) throw Error(file.string() + ": " + problem);
+  return problem;
 }
 
 }  // namespace ostd

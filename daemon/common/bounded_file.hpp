@@ -27,9 +27,10 @@ std::string read_bounded_file(const std::filesystem::path& file, std::string_vie
                               std::uintmax_t max_bytes);
 
 // For a file a library opens by its path itself (a video, through FFmpeg): the same
-// checks without reading it. Throws ostd::Error "FILE: <problem>".
-void check_bounded_file(const std::filesystem::path& file, std::string_view what,
-                        std::uintmax_t max_bytes);
+// checks without reading it. The problem as try_read_bounded_file gives it, empty when
+// there is none.
+std::string bounded_file_problem(const std::filesystem::path& file, std::string_view what,
+                                 std::uintmax_t max_bytes);
 
 // "12 KiB", "3.5 MiB": a size in messages.
 std::string describe_bytes(std::uintmax_t bytes);

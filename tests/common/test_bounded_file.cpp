@@ -77,7 +77,8 @@ TEST_F(BoundedFile, RefusesAFifoWithoutWaitingForAWriter) {
   const fs::path fifo = dir_ / "fifo";
   ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
   EXPECT_EQ(error_of(fifo, 100), fifo.string() + ": cannot read test file: not a regular file (a FIFO)");
-  EXPECT_THROW(check_bounded_file(fifo, "test file", 100), Error);
+  EXPECT_EQ(bounded_file_problem(fifo, "test file", 100),
+            "cannot read test file: not a regular file (a FIFO)");
 }
 
 TEST_F(BoundedFile, RefusesACharacterDeviceInsteadOfReadingItForEver) {
@@ -95,9 +96,10 @@ TEST_F(BoundedFile, TheTryFormGivesTheProblemWithoutThePath) {
 
 TEST_F(BoundedFile, CheckWithoutReadingAppliesTheSameRules) {
   const fs::path file = write("video", std::string(100, 'v'));
-  EXPECT_NO_THROW(check_bounded_file(file, "video", 100));
-  EXPECT_THROW(check_bounded_file(file, "video", 99), Error);
-  EXPECT_THROW(check_bounded_file(dir_ / "missing", "video", 99), Error);
+  EXPECT_EQ(bounded_file_problem(file, "video", 100), "");
+  EXPECT_EQ(bounded_file_problem(file, "video", 99), "video too large: 100 bytes (at most 99 bytes)");
+  EXPECT_EQ(bounded_file_problem(dir_ / "missing", "video", 99),
+            "cannot read video: No such file or directory");
 }
 
 TEST(DescribeBytes, UsesWholeUnitsOrExactBytes) {

@@ -4,10 +4,16 @@
 
 #include <Eigen/Geometry>
 
+#include <sys/stat.h>
 #include <unistd.h>
+
+#include <array>
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <string>
+#include <vector>
 
 #include "daemon/common/error.hpp"
 #include "overlay/mesh.hpp"
@@ -112,7 +118,8 @@ TEST_F(MeshFiles, MissingFileIsAnErrorNamingIt) {
   const fs::path file = dir_ / "no_such_mesh.ply";
   const std::string message = error_for(file);
   EXPECT_NE(message.find(file.string()), std::string::npos) << message;
-  EXPECT_NE(message.find("no such file"), std::string::npos) << message;
+  EXPECT_NE(message.find("cannot read mesh: No such file or directory"), std::string::npos)
+      << message;
 }
 
 TEST_F(MeshFiles, GarbageFileIsAnErrorNamingIt) {
@@ -157,6 +164,206 @@ TEST_F(MeshFiles, EmptyFileIsAnErrorNamingIt) {
   const fs::path file = write("empty.stl", "");
   const std::string message = error_for(file);
   EXPECT_NE(message.find(file.string()), std::string::npos) << message;
+}
+
+
+// ---- input hardening: every kind of damaged mesh that crashed, hung or slipped through ---
+
+// A binary little-endian PLY of `vertices` (x y z floats) and faces, each a uchar count
+// and int indices, as CAD tools write them.
+std::string binary_ply(const std::vector<std::array<float, 3>>& vertices,
+                       const std::vector<std::vector<int32_t>>& faces,
+                       const std::string& face_list = "property list uchar int vertex_indices") {
+  std::string out = "ply\nformat binary_little_endian 1.0\nelement vertex " +
+                    std::to_string(vertices.size()) +
+                    "\nproperty float x\nproperty float y\nproperty float z\nelement face " +
+                    std::to_string(faces.size()) + "\n" + face_list + "\nend_header\n";
+  for (const auto& v : vertices) out.append(reinterpret_cast<const char*>(v.data()), 12);
+  for (const auto& f : faces) {
+    out += static_cast<char>(f.size());
+    for (const int32_t i : f) out.append(reinterpret_cast<const char*>(&i), 4);
+  }
+  return out;
+}
+
+const std::vector<std::array<float, 3>> kTriangle = {{0, 0, 0}, {10, 0, 0}, {0, 10, 0}};
+
+std::string ascii_ply(const std::string& vertex_lines, int vertices, const std::string& face_lines,
+                      int faces) {
+  return "ply\nformat ascii 1.0\nelement vertex " + std::to_string(vertices) +
+         "\nproperty float x\nproperty float y\nproperty float z\nelement face " +
+         std::to_string(faces) + "\nproperty list uchar int vertex_indices\nend_header\n" +
+         vertex_lines + face_lines;
+}
+
+TEST_F(MeshFiles, ABinaryPlyLoadsAndEveryCutOfItIsRefused) {
+  const std::string good = binary_ply(kTriangle, {{0, 1, 2}});
+  EXPECT_EQ(load_mesh(write("good.ply", good)).indices.size(), 3u);
+  // Cut short by 3 bytes crashed Assimp; every cut inside the body is refused by name.
+  const std::size_t header = good.find("end_header\n") + 11;
+  for (std::size_t n = header; n < good.size(); ++n) {
+    const std::string message = error_for(write("cut.ply", good.substr(0, n)));
+    EXPECT_NE(message.find("cut short"), std::string::npos) << "cut at " << n << ": " << message;
+  }
+}
+
+TEST_F(MeshFiles, AFaceIndexOutOfRangeIsRefused) {
+  const fs::path binary = write("binary.ply", binary_ply(kTriangle, {{0, 1, 3}}));
+  EXPECT_EQ(error_for(binary),
+            "mesh " + binary.string() + ": face 0 has vertex index 3, not one of the 3 vertices");
+  EXPECT_NE(error_for(write("negative.ply", binary_ply(kTriangle, {{0, -1, 2}})))
+                .find("face 0 has vertex index -1"),
+            std::string::npos);
+  const fs::path ascii =
+      write("ascii.ply", ascii_ply("0 0 0\n1 0 0\n0 1 0\n", 3, "3 0 1 2\n3 0 1 7\n", 2));
+  EXPECT_EQ(error_for(ascii), "mesh " + ascii.string() +
+                                  ":14: face 1 has vertex index 7, not one of the 3 vertices");
+}
+
+TEST_F(MeshFiles, AFaceOfFewerThanThreeIndicesIsRefused) {
+  for (const std::vector<int32_t>& face :
+       {std::vector<int32_t>{}, std::vector<int32_t>{0}, std::vector<int32_t>{0, 1}}) {
+    const fs::path file = write("short.ply", binary_ply(kTriangle, {{0, 1, 2}, face}));
+    EXPECT_EQ(error_for(file), "mesh " + file.string() + ": face 1 has " +
+                                   std::to_string(face.size()) +
+                                   " vertex indices (a face needs at least 3)");
+  }
+}
+
+// A list count of 4 where the file holds three indices, and a 4-byte list count:
+// Assimp read past the end of its buffer (SIGBUS).
+TEST_F(MeshFiles, AListCountThatDoesNotFitTheFileIsRefused) {
+  std::string four = binary_ply(kTriangle, {{0, 1, 2}});
+  four[four.size() - 13] = 4;
+  EXPECT_NE(error_for(write("four.ply", four)).find("cut short"), std::string::npos);
+  std::string wide = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+                     "property float y\nproperty float z\nelement face 1\n"
+                     "property list uint int vertex_indices\nend_header\n";
+  for (const auto& v : kTriangle) wide.append(reinterpret_cast<const char*>(v.data()), 12);
+  const uint32_t huge = 0xfffffff0u;
+  wide.append(reinterpret_cast<const char*>(&huge), 4);
+  EXPECT_NE(error_for(write("wide.ply", wide)).find("cut short"), std::string::npos);
+}
+
+// A 200-byte PLY declaring 10^8 vertices took 91 s and 6 GB before failing.
+TEST_F(MeshFiles, CountsAreCheckedAgainstTheFileSizeBeforeAnythingIsRead) {
+  const fs::path ascii = write("huge.ply", ascii_ply("0 0 0\n", 100000000, "3 0 0 0\n", 1));
+  EXPECT_EQ(error_for(ascii), "mesh " + ascii.string() +
+                                  ":3: PLY element \"vertex\" declares 100000000 records, more "
+                                  "than the 14 bytes after the header can hold (cut short, or a wrong count)");
+  std::string binary = binary_ply(kTriangle, {{0, 1, 2}});
+  binary.replace(binary.find("vertex 3"), 8, "vertex 100000000");
+  EXPECT_NE(error_for(write("huge_binary.ply", binary)).find("declares 100000000 records"),
+            std::string::npos);
+}
+
+TEST_F(MeshFiles, NanInfiniteAndAbsurdCoordinatesAreRefusedInEveryFormat) {
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_EQ(error_for(write("nan.ply", binary_ply({{0, 0, 0}, {nan, 0, 0}, {0, 1, 0}}, {{0, 1, 2}}))),
+            "mesh " + (dir_ / "nan.ply").string() +
+                ": vertex 1 has a vertex coordinate of nan (coordinates must be finite)");
+  EXPECT_NE(error_for(write("inf.ply", ascii_ply("0 0 0\n1 0 inf\n0 1 0\n", 3, "3 0 1 2\n", 1)))
+                .find(":11: vertex 1 has a vertex coordinate of inf"),
+            std::string::npos);
+  EXPECT_NE(error_for(write("far.ply", ascii_ply("0 0 0\n1 0 2e6\n0 1 0\n", 3, "3 0 1 2\n", 1)))
+                .find("a vertex coordinate of 2e+06 mm (at most 1e+06 mm: is the mesh in "
+                      "millimetres?)"),
+            std::string::npos);
+  EXPECT_NE(error_for(write("nan.obj", "v 0 0 0\nv 1 0 0\nv 0 nan 0\nf 1 2 3\n"))
+                .find(":3: a vertex coordinate of nan"),
+            std::string::npos);
+  EXPECT_NE(error_for(write("nan.stl",
+                            "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n"
+                            "vertex 0 -inf 0\nendloop\nendfacet\nendsolid x\n"))
+                .find(":6: a vertex coordinate of -inf"),
+            std::string::npos);
+}
+
+std::string binary_stl(const std::vector<std::array<float, 9>>& facets) {
+  std::string out(80, ' ');
+  const auto n = static_cast<uint32_t>(facets.size());
+  out.append(reinterpret_cast<const char*>(&n), 4);
+  for (const auto& f : facets) {
+    const float normal[3] = {0, 0, 1};
+    out.append(reinterpret_cast<const char*>(normal), 12);
+    out.append(reinterpret_cast<const char*>(f.data()), 36);
+    out.append(2, '\0');
+  }
+  return out;
+}
+
+TEST_F(MeshFiles, StlFilesLoadAndDamagedOnesAreRefused) {
+  const std::array<float, 9> facet = {0, 0, 0, 10, 0, 0, 0, 10, 0};
+  EXPECT_EQ(load_mesh(write("good.stl", binary_stl({facet, facet}))).indices.size(), 6u);
+  const std::string ascii =
+      "solid t\n facet normal 0 0 1\n  outer loop\n   vertex 0 0 0\n   vertex 1 0 0\n"
+      "   vertex 0 1 0\n  endloop\n endfacet\nendsolid t\n";
+  EXPECT_EQ(load_mesh(write("good_ascii.stl", ascii)).indices.size(), 3u);
+
+  const fs::path cut = write("cut.stl", binary_stl({facet, facet}).substr(0, 84 + 50 + 20));
+  EXPECT_EQ(error_for(cut), "mesh " + cut.string() +
+                                ": not an STL file: a binary STL of 2 facets is 184 bytes, this "
+                                "is 154 (cut short?), and it does not begin with \"solid\"");
+  EXPECT_NE(error_for(write("none.stl", binary_stl({}))).find("has no triangles"),
+            std::string::npos);
+  std::string four = ascii;
+  four.insert(four.find("  endloop"), "   vertex 1 1 0\n");
+  EXPECT_NE(error_for(write("four.stl", four)).find(":7: a facet with more than 3 vertices"),
+            std::string::npos);
+  EXPECT_NE(error_for(write("open.stl", ascii.substr(0, ascii.find("endsolid")))).find("cut short"),
+            std::string::npos);
+}
+
+TEST_F(MeshFiles, ObjFilesLoadAndDamagedOnesAreRefused) {
+  const std::string good = "# a quad\nmtllib materials.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
+                           "vn 0 0 1\nvt 0 0\nf 1/1/1 2/1/1 3/1/1 -1/1/1\n";
+  EXPECT_EQ(load_mesh(write("good.obj", good)).indices.size(), 6u);
+  const fs::path far = write("far.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n");
+  EXPECT_EQ(error_for(far),
+            "mesh " + far.string() + ":4: vertex index 4 is not one of the 3 written before it");
+  EXPECT_NE(error_for(write("zero.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n"))
+                .find("vertex index 0 is not one"),
+            std::string::npos);
+  EXPECT_NE(error_for(write("back.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -4 1 2\n"))
+                .find("vertex index -4 is not one"),
+            std::string::npos);
+  EXPECT_NE(error_for(write("two.obj", "v 0 0 0\nv 1 0 0\nf 1 2\n"))
+                .find(":3: a face with 2 vertices (at least 3)"),
+            std::string::npos);
+  EXPECT_NE(error_for(write("vt.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/2 2/1 3/1\n"))
+                .find("texture coordinate index 2 is not one of the 0"),
+            std::string::npos);
+  EXPECT_NE(error_for(write("cont.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 \\\n 3\n"))
+                .find(":4: a line continued with \\ is not supported"),
+            std::string::npos);
+  EXPECT_NE(error_for(write("nofaces.obj", "v 0 0 0\n")).find("has no triangles"),
+            std::string::npos);
+}
+
+// Assimp opens the material files an OBJ names from the working directory: a FIFO there
+// would block it for ever. Their names are taken out before Assimp sees the file.
+TEST_F(MeshFiles, AnObjNamingAFifoAsItsMaterialsDoesNotBlock) {
+  const fs::path cwd = fs::current_path();
+  fs::current_path(dir_);
+  ASSERT_EQ(::mkfifo((dir_ / "materials.mtl").c_str(), 0600), 0);
+  const Mesh mesh =
+      load_mesh(write("fifo.obj", "mtllib materials.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"));
+  fs::current_path(cwd);
+  EXPECT_EQ(mesh.indices.size(), 3u);
+}
+
+TEST_F(MeshFiles, OnlyRegularFilesOfAKnownFormatWithinTheCapAreRead) {
+  const fs::path fifo = dir_ / "fifo.ply";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  EXPECT_EQ(error_for(fifo),
+            "mesh " + fifo.string() + ": cannot read mesh: not a regular file (a FIFO)");
+  EXPECT_EQ(error_for("/dev/zero"),
+            "mesh /dev/zero: not a mesh format ostd reads (expected a .ply, .stl or .obj file)");
+  const fs::path other = write("jaw.3ds", "whatever");
+  EXPECT_EQ(error_for(other),
+            "mesh " + other.string() + ": not a mesh format ostd reads (expected a .ply, .stl or "
+                                       ".obj file)");
+  EXPECT_EQ(load_mesh(write("UPPER.PLY", binary_ply(kTriangle, {{0, 1, 2}}))).indices.size(), 3u);
 }
 
 }  // namespace
