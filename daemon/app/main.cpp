@@ -85,7 +85,9 @@ int ostd_main(int argc, char** argv) {
 
   if (status >= 0) return status;
   if (*cmd_run) {
-    if (!run_input.empty()) run.input = run_input;
+    // Given means given: `--input ""` is refused as camera.source = "" would be, never
+    // taken for "not given" and replaced by the config's source.
+    if (cmd_run->count("--input") > 0) run.input = run_input;
     if (run_frames >= 0) run.frames = run_frames;
     if (!run_png.empty()) run.png = run_png;
     return ostd::app::run_command(run);

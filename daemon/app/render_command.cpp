@@ -25,6 +25,15 @@ int render_command(const RenderArgs& args) {
     params.state = overlay::TrackingState::kTracking;
     params.brightness = session.config.display.brightness;
     params.P_display_marker = model::display_projection(session.calibration, T_cam_marker);
+    // In front of the camera but behind the eye (the eye←camera transform moves it past
+    // the eye's plane): nothing can be drawn either.
+    const Eigen::Vector2d origin =
+        model::project_to_display(session.calibration, T_cam_marker, Eigen::Vector3d::Zero());
+    if (!origin.allFinite()) {
+      throw Error(args.pose.string() +
+                  ": T_cam_marker puts the marker behind the eye of the calibration " +
+                  session.config.calibration_file.string() + "; nothing could be drawn");
+    }
     renderer.draw(params);
     display->present();
     write_png_atomically(args.out, display->read_pixels());

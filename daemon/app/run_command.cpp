@@ -34,9 +34,8 @@ void install_stop_handlers() {
 
 int run_command(const RunArgs& args) {
   try {
-    Session session = load_session(args.config);
+    Session session = load_session(args.config, Overrides{args.input});
     config::Config& cfg = session.config;
-    if (args.input) cfg.camera.source = *args.input;
     if (args.frames) cfg.run.frames = *args.frames;
     if (args.png) cfg.display.png = *args.png;
 

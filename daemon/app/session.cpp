@@ -3,24 +3,34 @@
 #include <iostream>
 #include <sstream>
 
+#include "daemon/app/output_devices.hpp"
 #include "daemon/calibration/calibration_file.hpp"
 #include "daemon/calibration/calibration_store.hpp"
 #include "daemon/common/error.hpp"
 #include "daemon/config/config_parser.hpp"
+#include "daemon/tracking/marker_tracker.hpp"
 #include "overlay/mesh.hpp"
 
 namespace ostd::app {
 namespace {
 
+[[noreturn]] void throw_problems(const std::vector<config::Diagnostic>& problems) {
+  std::ostringstream message;
+  for (std::size_t i = 0; i < problems.size(); ++i) {
+    if (i > 0) message << '\n';
+    message << problems[i].to_string();
+  }
+  throw Error(message.str());
+}
+
 template <class T>
 T value_or_throw(config::Parsed<T>&& parsed) {
   if (parsed.problems.empty() && parsed.value) return std::move(*parsed.value);
-  std::ostringstream message;
-  for (std::size_t i = 0; i < parsed.problems.size(); ++i) {
-    if (i > 0) message << '\n';
-    message << parsed.problems[i].to_string();
-  }
-  throw Error(message.str());
+  throw_problems(parsed.problems);
+}
+
+std::string size_text(int width, int height) {
+  return std::to_string(width) + "×" + std::to_string(height);
 }
 
 }  // namespace
@@ -80,14 +90,88 @@ model::Calibration load_calibration_or_last_good(const std::filesystem::path& fi
   }
 }
 
-Session load_session(const std::filesystem::path& config_file) {
-  Session session;
-  session.config = load_config(config_file);
-  session.calibration = load_calibration_or_last_good(session.config.calibration_file);
-  session.case_description =
-      load_case(session.config.case_file, session.config.tracking.dictionary);
-  session.scene = load_scene(session.case_description);
-  return session;
+SessionCheck check_session(const std::filesystem::path& config_file, const Overrides& overrides,
+                           CalibrationChoice choice) {
+  SessionCheck out;
+  config::Parsed<config::Config> parsed = config::parse_config_file(config_file);
+  out.problems = parsed.problems;
+  if (!parsed.value) return out;
+  config::Config cfg = std::move(*parsed.value);
+  // At the config's line of the first of `keys` the file writes (0: none is written).
+  const auto report = [&](std::initializer_list<const char*> keys, const std::string& message) {
+    int line = 0;
+    for (const char* key : keys) {
+      if ((line = parsed.line_of(key)) > 0) break;
+    }
+    out.problems.push_back({config_file, line, message});
+  };
+
+  if (overrides.camera_source) {
+    // The rule of camera.source, so that `--input ""` is refused as the key would be.
+    const std::string& source = *overrides.camera_source;
+    if (const std::string problem = config::camera_source_problem(source); !problem.empty()) {
+      out.problems.push_back({config_file, 0,
+                              "--input: expected " + std::string(config::kCameraSourceForms) +
+                                  ", got \"" + source + "\" (" + problem + ")"});
+      return out;
+    }
+    cfg.camera.source = source;
+  }
+
+  std::optional<model::Calibration> calibration;
+  try {
+    calibration = choice == CalibrationChoice::kExactly
+                      ? calibration::load_calibration(cfg.calibration_file)
+                      : load_calibration_or_last_good(cfg.calibration_file);
+  } catch (const Error& e) {
+    report({"calibration"}, std::string("calibration: ") + e.what());
+  }
+
+  config::Parsed<config::Case> case_file =
+      config::parse_case_file(cfg.case_file, cfg.tracking.dictionary);
+  out.problems.insert(out.problems.end(), case_file.problems.begin(), case_file.problems.end());
+  std::vector<overlay::SceneObject> scene;
+  if (case_file.value) {
+    try {
+      scene = load_scene(*case_file.value);
+    } catch (const Error& e) {
+      report({"case"}, std::string("case: ") + e.what());
+    }
+  }
+
+  if (calibration && case_file.value) {
+    const model::Calibration& cal = *calibration;
+    const std::vector<config::LayoutMarker>& layout = case_file.value->markers;
+    // Intrinsics hold only at the resolution they were measured at.
+    if (cfg.camera.width != cal.image_width || cfg.camera.height != cal.image_height) {
+      report({"camera.width", "camera.height", "camera"},
+             "camera.width × camera.height is " + size_text(cfg.camera.width, cfg.camera.height) +
+                 " but the calibration " + cfg.calibration_file.string() + " was made at " +
+                 size_text(cal.image_width, cal.image_height) +
+                 "; recalibrate the camera or set the resolution it was calibrated at");
+    } else {
+      try {
+        const tracking::MarkerTracker tracker(cfg.tracking, cal.camera, cal.distortion,
+                                              tracking::tracker_options(cfg.tracking), layout);
+        if (cfg.camera.source == "sim:") (void)open_camera(cfg, cal, layout);
+      } catch (const Error& e) {
+        report({layout.empty() ? "tracking" : "case", "tracking"},
+               std::string(layout.empty() ? "tracking: " : "case: ") + e.what());
+      }
+    }
+  }
+
+  if (out.problems.empty()) {
+    out.session = Session{std::move(cfg), *calibration, std::move(*case_file.value), std::move(scene)};
+  }
+  return out;
+}
+
+Session load_session(const std::filesystem::path& config_file, const Overrides& overrides,
+                     CalibrationChoice choice) {
+  SessionCheck checked = check_session(config_file, overrides, choice);
+  if (!checked.session) throw_problems(checked.problems);
+  return std::move(*checked.session);
 }
 
 }  // namespace ostd::app

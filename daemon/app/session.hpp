@@ -3,12 +3,14 @@
 // calibration it names and the case's meshes. Loading either succeeds completely or
 // throws ostd::Error with every problem found, so nothing half-loaded is ever used.
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
 
 #include "daemon/config/case.hpp"
 #include "daemon/config/config.hpp"
+#include "daemon/config/diagnostic.hpp"
 #include "daemon/model/calibration.hpp"
 #include "overlay/renderer.hpp"
 
@@ -36,6 +38,33 @@ struct Session {
   std::vector<overlay::SceneObject> scene;
 };
 
-Session load_session(const std::filesystem::path& config_file);
+// What the command line puts over the config: `--input` over camera.source.
+struct Overrides {
+  std::optional<std::string> camera_source;
+};
+
+// Which calibration a session takes: exactly the configured file (check-config, track),
+// or, as the daemon does, the newest good one of its store when the file is refused.
+enum class CalibrationChoice { kExactly, kOrLastGood };
+
+// Every check made of what a config names, in one place, so that what check-config calls
+// valid is exactly what run, render and track take: the config (with the overrides), the
+// calibration, the case and its meshes, and how they fit together: the camera's size is
+// the one the calibration was made at, the tracker accepts the case's markers, and a
+// simulated camera (no device needed) can be set up. What needs the device itself (a
+// V4L2 camera, an images: folder, a video file, GL's own size limit) is checked when it
+// opens, since a camera may be plugged in later. A problem inside a file the config names
+// is reported at the config's line that names it ("FILE:LINE: calibration: ...").
+struct SessionCheck {
+  std::optional<Session> session;  // set exactly when problems is empty
+  std::vector<config::Diagnostic> problems;
+};
+SessionCheck check_session(const std::filesystem::path& config_file,
+                           const Overrides& overrides = {},
+                           CalibrationChoice choice = CalibrationChoice::kOrLastGood);
+
+// check_session's session, or ostd::Error with its problems, one per line.
+Session load_session(const std::filesystem::path& config_file, const Overrides& overrides = {},
+                     CalibrationChoice choice = CalibrationChoice::kOrLastGood);
 
 }  // namespace ostd::app

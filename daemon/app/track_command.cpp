@@ -7,7 +7,6 @@
 #include "daemon/app/output_devices.hpp"
 #include "daemon/app/pose_json.hpp"
 #include "daemon/app/session.hpp"
-#include "daemon/calibration/calibration_file.hpp"
 #include "daemon/common/error.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
 
@@ -15,11 +14,12 @@ namespace ostd::app {
 
 int track_command(const TrackArgs& args) {
   try {
-    config::Config cfg = load_config(args.config);
-    cfg.camera.source = args.input;
-    const model::Calibration calibration = calibration::load_calibration(cfg.calibration_file);
-    // The case's marker layout, not its meshes: tracking needs no GL.
-    const config::Case case_file = load_case(cfg.case_file, cfg.tracking.dictionary);
+    // The checks of every command; the configured calibration itself, as check-config.
+    const Session session =
+        load_session(args.config, Overrides{args.input}, CalibrationChoice::kExactly);
+    const config::Config& cfg = session.config;
+    const model::Calibration& calibration = session.calibration;
+    const config::Case& case_file = session.case_description;
     std::unique_ptr<capture::FrameSource> source = open_camera(cfg, calibration, case_file.markers);
     tracking::MarkerTracker tracker(cfg.tracking, calibration.camera, calibration.distortion,
                                     tracking::tracker_options(cfg.tracking), case_file.markers);

@@ -6,9 +6,11 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <optional>
 #include <string>
 #include <string_view>
 
+#include "daemon/common/bounded_file.hpp"
 #include "daemon/common/error.hpp"
 
 namespace ostd::calibration {
@@ -24,6 +26,17 @@ std::string_view trim(std::string_view s) {
   return s;
 }
 
+// What a message shows of a field: its start, printable.
+std::string shown(std::string_view s) {
+  constexpr std::size_t kShown = 40;
+  std::string out;
+  for (const char c : s.substr(0, kShown)) out += (c >= 0x20 && c < 0x7f) ? c : '?';
+  return s.size() > kShown ? out + "..." : out;
+}
+
+constexpr double kMaxPointMm = 1e5;
+constexpr double kMaxPixel = 1e6;
+
 std::vector<std::string_view> split(std::string_view line) {
   std::vector<std::string_view> fields;
   std::size_t start = 0;
@@ -38,21 +51,19 @@ std::vector<std::string_view> split(std::string_view line) {
 
 }  // namespace
 
-std::vector<model::SpaamCorrespondence> read_spaam_points(const std::filesystem::path& file) {
-  const std::string name = file.string();
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(file, ec)) {
-    throw Error(name + ": cannot read the SPAAM points: no such file");
-  }
-  std::ifstream in(file);
-  if (!in) throw Error(name + ": cannot read the SPAAM points: " + std::strerror(errno));
-
+std::vector<model::SpaamCorrespondence> parse_spaam_points(std::string_view text,
+                                                           const std::string& name) {
   std::array<int, 5> column_of{};  // kColumns[k] is field column_of[k] of a line
   bool have_header = false;
   std::vector<model::SpaamCorrespondence> points;
-  std::string raw;
-  for (int line_no = 1; std::getline(in, raw); ++line_no) {
+  std::size_t start = 0;
+  for (int line_no = 1; start < text.size(); ++line_no) {
+    std::size_t end = text.find('\n', start);
+    if (end == std::string_view::npos) end = text.size();
+    const std::string_view raw = text.substr(start, end - start);
+    start = end + 1;
     const std::string where = name + ":" + std::to_string(line_no) + ": ";
+    if (raw.find('\0') != std::string_view::npos) throw Error(where + "not a text line");
     const std::string_view line = trim(raw);
     if (line.empty() || line.front() == '#') continue;
     const std::vector<std::string_view> fields = split(line);
@@ -62,7 +73,7 @@ std::vector<model::SpaamCorrespondence> read_spaam_points(const std::filesystem:
         std::size_t k = 0;
         while (k < kColumns.size() && kColumns[k] != fields[f]) ++k;
         if (k == kColumns.size()) {
-          throw Error(where + "unknown column \"" + std::string(fields[f]) +
+          throw Error(where + "unknown column \"" + shown(fields[f]) +
                       "\" in the header (expected " + std::string(kHeader) + ")");
         }
         if (column_of[k] >= 0) {
@@ -84,25 +95,43 @@ std::vector<model::SpaamCorrespondence> read_spaam_points(const std::filesystem:
       throw Error(where + "expected 5 values (" + std::string(kHeader) + "), got " +
                   std::to_string(fields.size()));
     }
+    if (points.size() >= kMaxSpaamPoints) {
+      throw Error(where + "more than " + std::to_string(kMaxSpaamPoints) +
+                  " alignments (a calibration takes 25 or so)");
+    }
     std::array<double, 5> v{};
     for (std::size_t k = 0; k < kColumns.size(); ++k) {
-      const std::string_view text = fields[static_cast<std::size_t>(column_of[k])];
+      const std::string_view field = fields[static_cast<std::size_t>(column_of[k])];
       double value = 0.0;
-      const auto [end, err] = std::from_chars(text.data(), text.data() + text.size(), value);
-      if (text.empty() || err != std::errc() || end != text.data() + text.size() ||
+      const auto [stop, err] = std::from_chars(field.data(), field.data() + field.size(), value);
+      if (field.empty() || err != std::errc() || stop != field.data() + field.size() ||
           !std::isfinite(value)) {
         throw Error(where + "column " + std::string(kColumns[k]) + ": expected a number, got \"" +
-                    std::string(text) + "\"");
+                    shown(field) + "\"");
+      }
+      // Millimetres from the camera and display pixels: a value beyond these is a unit
+      // mistake or garbage, and would swamp the DLT's normalisation.
+      const double limit = k < 3 ? kMaxPointMm : kMaxPixel;
+      if (std::abs(value) > limit) {
+        throw Error(where + "column " + std::string(kColumns[k]) + ": " + shown(field) +
+                    " is beyond " + (k < 3 ? "1e+05 mm" : "1e+06 px"));
       }
       v[k] = value;
     }
     points.push_back({Eigen::Vector3d(v[0], v[1], v[2]), Eigen::Vector2d(v[3], v[4])});
   }
-  if (in.bad()) throw Error(name + ": cannot read the SPAAM points: " + std::strerror(errno));
   if (!have_header) {
     throw Error(name + ":1: the file is empty (expected the header " + std::string(kHeader) + ")");
   }
   return points;
+}
+
+std::vector<model::SpaamCorrespondence> read_spaam_points(const std::filesystem::path& file) {
+  std::string problem;
+  const std::optional<std::string> text =
+      try_read_bounded_file(file, "the SPAAM points", kMaxSpaamBytes, problem);
+  if (!text) throw Error(file.string() + ": " + problem);
+  return parse_spaam_points(*text, file.string());
 }
 
 void write_spaam_points(const std::filesystem::path& file,

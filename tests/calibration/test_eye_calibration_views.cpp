@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include <sys/stat.h>
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <CLI/CLI.hpp>
@@ -426,6 +428,25 @@ TEST(SpaamPointsFile, ErrorsNameFileLineAndColumn) {
   EXPECT_THAT(read_error(f), HasSubstr(name + ":1: the file is empty"));
   EXPECT_THAT(read_error(d.path() / "none.csv"),
               HasSubstr("none.csv: cannot read the SPAAM points"));
+}
+
+TEST(SpaamPointsFile, WhatIsNotAPointsFileIsRefusedWithoutBeingReadWhole) {
+  TempDir d;
+  const fs::path fifo = d.path() / "fifo.csv";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  EXPECT_EQ(read_error(fifo), fifo.string() +
+                                  ": cannot read the SPAAM points: not a regular file (a FIFO)");
+  EXPECT_EQ(read_error("/dev/zero"),
+            "/dev/zero: cannot read the SPAAM points: not a regular file (a character device)");
+  const fs::path f = d.path() / "points.csv";
+  write_text(f, std::string("x_mm,y_mm,z_mm,u_px,v_px\n1,2,3\0,4,5\n", 39));
+  EXPECT_THAT(read_error(f), HasSubstr(f.string() + ":2: not a text line"));
+  write_text(f, "x_mm,y_mm,z_mm,u_px,v_px\n1,2,3e7,10,20\n");
+  EXPECT_THAT(read_error(f), HasSubstr(f.string() + ":2: column z_mm: 3e7 is beyond 1e+05 mm"));
+  std::string many = "x_mm,y_mm,z_mm,u_px,v_px\n";
+  for (std::size_t i = 0; i <= kMaxSpaamPoints; ++i) many += "1,2,300,10,20\n";
+  write_text(f, many);
+  EXPECT_THAT(read_error(f), HasSubstr(f.string() + ":10002: more than 10000 alignments"));
 }
 
 // --- the commands through CLI11 -----------------------------------------------------------

@@ -17,6 +17,8 @@ ostd_e2e_test(test_e2e 600 test_cli.cpp ostd_opencv nlohmann_json::nlohmann_json
 ostd_e2e_test(test_render_cli 300 test_render_cli.cpp ostd_model ostd_opencv)
 # Hot reload of the calibration in a running `ostd run` (started in the background).
 ostd_e2e_test(test_hot_reload 300 test_hot_reload.cpp ostd_opencv)
+# Issue 9's damaged inputs through the command line: refused by name, never a crash or hang.
+ostd_e2e_test(test_bad_input 300 test_bad_input.cpp)
 ostd_e2e_test(test_real_images 300 test_real_images.cpp ostd_calibration)
 # `ostd bench soak`: the memory figures' structure, never their values.
 ostd_e2e_test(test_soak_cli 600 test_soak_cli.cpp)

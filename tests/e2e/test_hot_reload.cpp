@@ -5,6 +5,8 @@
 // an editor), corrupt, and made for another camera resolution.
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+
 #include <chrono>
 #include <filesystem>
 #include <regex>
@@ -155,6 +157,53 @@ TEST_F(HotReload, ANewCalibrationIsTakenAndABadOneRefusedWhileTheDaemonKeepsRunn
 
   EXPECT_EQ(ostd.terminate(), 0) << ostd.err();
   EXPECT_NE(ostd.err().find("ostd: stopped after"), std::string::npos) << ostd.err();
+}
+
+
+// What can be pushed at a running daemon besides a calibration: a file nested 40 000
+// levels deep (it crashed the daemon), a key written twice, a FIFO renamed into place (a
+// read would block the frame loop), and the whole calibration folder renamed away and
+// made again (the watcher followed the old folder). The daemon refuses each with a line,
+// keeps drawing, and takes a good file in the new folder.
+TEST_F(HotReload, WhateverIsPushedTheDaemonKeepsRunningAndFollowsThePath) {
+  BackgroundOstd ostd({"run", "--config", config_.string(), "--frames", "0"}, dir_ / "stderr");
+  const std::string file = escaped(calibration_.string());
+  const std::string status_line = "ostd: [0-9.]+ fps \\| tracking [1-9]";
+  std::size_t at = ostd.wait_for_stderr(status_line, kTimeoutS);
+  ASSERT_NE(at, std::string::npos) << "the daemon did not start tracking:\n" << ostd.err();
+  const std::string refused = "ostd: calibration " + file + " refused: ";
+
+  replace_atomically(calibration_, "%YAML:1.0\n---\nx: " + std::string(40000, '[') +
+                                       std::string(40000, ']') + "\n");
+  at = ostd.wait_for_stderr(refused + "line 3: nested more than 16 levels deep[^\n]*; keeping "
+                                      "the previous one\n",
+                            kTimeoutS, at);
+  ASSERT_NE(at, std::string::npos) << ostd.err();
+
+  replace_atomically(calibration_, paper_ + "scale_factor: 9.0\n");
+  at = ostd.wait_for_stderr(refused + "line [0-9]+: scale_factor: written twice", kTimeoutS, at);
+  ASSERT_NE(at, std::string::npos) << ostd.err();
+
+  const fs::path fifo = dir_ / "calibration" / ".fifo";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  fs::rename(fifo, calibration_);
+  at = ostd.wait_for_stderr(refused + "cannot read calibration: not a regular file \\(a FIFO\\)",
+                            kTimeoutS, at);
+  ASSERT_NE(at, std::string::npos) << ostd.err();
+  at = ostd.wait_for_stderr(status_line, kTimeoutS, at);
+  ASSERT_NE(at, std::string::npos) << "the frame loop stopped:\n" << ostd.err();
+
+  // The folder renamed away and made again, with a good calibration of another scale.
+  fs::rename(dir_ / "calibration", dir_ / "calibration.old");
+  fs::create_directory(dir_ / "calibration");
+  replace_atomically(calibration_,
+                     replaced(paper_, "scale_factor: 4.71428", "scale_factor: 9.42856"));
+  at = ostd.wait_for_stderr("ostd: calibration reloaded from " + file, kTimeoutS, at);
+  ASSERT_NE(at, std::string::npos) << "the new folder was not followed:\n" << ostd.err();
+  at = ostd.wait_for_stderr(status_line, kTimeoutS, at);
+  ASSERT_NE(at, std::string::npos) << ostd.err();
+
+  EXPECT_EQ(ostd.terminate(), 0) << ostd.err();
 }
 
 }  // namespace
