@@ -15,6 +15,21 @@ set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 
 add_compile_options(-Wall -Wextra -Werror)
 
+# Sanitizer and fuzzing builds, each in a build folder of its own (make test-asan, make
+# fuzz; see the README's "Input hardening"). The fuzzing build needs clang (libFuzzer);
+# both instrument the project's code, not Debian's libraries, which stay as they ship.
+option(OSTD_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(OSTD_FUZZ "Build the libFuzzer targets of tests/fuzz (clang); implies OSTD_SANITIZE" OFF)
+if(OSTD_FUZZ OR OSTD_SANITIZE)
+  set(OSTD_SANITIZERS -fsanitize=address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
+  add_compile_options(${OSTD_SANITIZERS})
+  add_link_options(-fsanitize=address,undefined)
+  if(OSTD_FUZZ)
+    add_compile_options(-fsanitize=fuzzer-no-link)
+  endif()
+endif()
+
 # Every third-party dependency comes from Debian (see the README for why each one).
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d aruco)

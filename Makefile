@@ -19,21 +19,38 @@ DEPS := build-essential cmake ninja-build pkg-config \
         libgtest-dev libgmock-dev libbenchmark-dev \
         clang-format clang-tidy cppcheck opencv-doc
 
-.PHONY: all build deps test run bench lint format clean
+# `make fuzz` only: Debian's clang with libFuzzer and the sanitizer runtimes.
+FUZZ_DEPS := clang-14 libclang-rt-14-dev
+
+# Fuzzing and the sanitizer run (README "Input hardening"): each build in a folder of its own.
+FUZZ_BUILD   ?= build-fuzz
+FUZZ_SECONDS ?= 60
+FUZZ_RUNS    ?=
+FUZZ_TARGETS ?=
+ASAN_BUILD   ?= build-asan
+
+.PHONY: all build deps deps-fuzz test test-asan fuzz run bench lint format clean
 
 all: build
 
-# Installs only what is missing; quiet and quick when everything is there.
-deps:
-	@missing=$$(for p in $(DEPS); do \
+# Installs only what is missing of the packages $(1); quiet and quick when all are there.
+define install_missing
+	@missing=$$(for p in $(1); do \
 	    dpkg-query -W -f='$${db:Status-Status}\n' $$p 2>/dev/null | grep -qx installed || echo $$p; \
 	  done); \
 	if [ -n "$$missing" ]; then \
-	  echo "make deps: installing $$missing"; \
+	  echo "make $@: installing $$missing"; \
 	  if [ "$$(id -u)" -ne 0 ]; then SUDO=sudo; else SUDO=; fi; \
 	  $$SUDO env DEBIAN_FRONTEND=noninteractive apt-get update -q && \
 	  $$SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $$missing; \
 	fi
+endef
+
+deps:
+	$(call install_missing,$(DEPS))
+
+deps-fuzz:
+	$(call install_missing,$(FUZZ_DEPS))
 
 $(BUILD)/build.ninja:
 	cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=$(BUILD_TYPE)
@@ -44,6 +61,26 @@ build: $(BUILD)/build.ninja
 test: deps
 	$(MAKE) --no-print-directory build
 	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS)
+
+# Every test with AddressSanitizer and UndefinedBehaviorSanitizer (GCC, the compiler of
+# the normal build): a report fails the test that made it.
+test-asan: deps
+	@[ -f $(ASAN_BUILD)/build.ninja ] || cmake -S . -B $(ASAN_BUILD) -G Ninja \
+	  -DCMAKE_BUILD_TYPE=RelWithDebInfo -DOSTD_SANITIZE=ON
+	cmake --build $(ASAN_BUILD) -j $(JOBS)
+	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:detect_stack_use_after_return=1 \
+	UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+	LSAN_OPTIONS=suppressions=$(CURDIR)/tests/fuzz/lsan.supp \
+	  ctest --test-dir $(ASAN_BUILD) --output-on-failure -j $(JOBS)
+
+# Each reader's libFuzzer target for FUZZ_SECONDS (and at most FUZZ_RUNS inputs), clang
+# with ASan and UBSan; prints executions, coverage and findings, exit 1 on a finding.
+fuzz: deps deps-fuzz
+	@[ -f $(FUZZ_BUILD)/build.ninja ] || cmake -S . -B $(FUZZ_BUILD) -G Ninja \
+	  -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang-14 \
+	  -DCMAKE_CXX_COMPILER=clang++-14 -DOSTD_FUZZ=ON
+	cmake --build $(FUZZ_BUILD) -j $(JOBS) --target ostd_fuzzers
+	tests/fuzz/run_fuzzers.sh $(FUZZ_BUILD) $(FUZZ_SECONDS) "$(FUZZ_RUNS)" $(FUZZ_TARGETS)
 
 # The daemon on the simulated headset with the offscreen display: prints its status
 # line every second and leaves the microdisplay picture in $(PNG).
@@ -71,4 +108,4 @@ format:
 	clang-format -i $$(git ls-files '*.cpp' '*.hpp')
 
 clean:
-	rm -rf $(BUILD)
+	rm -rf $(BUILD) $(ASAN_BUILD) $(FUZZ_BUILD)

@@ -5,6 +5,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <vector>
 
@@ -27,8 +28,11 @@ class Reporter {
   const std::string& name_;
 };
 
+// What separates values in the ASCII formats, as Assimp's readers see it: spaces and
+// tabs only. Assimp ends a line at \r, \f and \0 too, so those are refused inside a
+// line (Lines), or the checked values and the values Assimp reads would differ.
 bool is_blank(char c) {
-  return c == ' ' || c == '\t' || c == '\r' || c == '\f' || c == '\v';
+  return c == ' ' || c == '\t';
 }
 
 std::vector<std::string_view> words(std::string_view line) {
@@ -43,11 +47,12 @@ std::vector<std::string_view> words(std::string_view line) {
   return out;
 }
 
-// Lines with their numbers, '\n' separated; a final line without one counts too.
+// Lines with their numbers, '\n' separated (a '\r' before it is part of the end); a
+// final line without one counts too. A control character inside a line is refused.
 class Lines {
  public:
-  explicit Lines(std::string_view text, std::size_t first_number = 1)
-      : text_(text), number_(first_number - 1) {}
+  Lines(std::string_view text, const Reporter& r, std::size_t first_number = 1)
+      : text_(text), r_(r), number_(first_number - 1) {}
   bool next(std::string_view& line) {
     if (at_ >= text_.size()) return false;
     std::size_t end = text_.find('\n', at_);
@@ -55,18 +60,37 @@ class Lines {
     line = text_.substr(at_, end - at_);
     at_ = end + 1;
     ++number_;
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    for (const char c : line) {
+      const auto u = static_cast<unsigned char>(c);
+      if ((u < 0x20 && c != '\t') || u == 0x7f) {
+        char code[8];
+        std::snprintf(code, sizeof code, "0x%02X", u);
+        r_.fail(std::string("a control character (") + code + ") inside a line", number_);
+      }
+    }
     return true;
   }
   std::size_t number() const { return number_; }
 
  private:
   std::string_view text_;
+  const Reporter& r_;
   std::size_t at_ = 0;
   std::size_t number_;
 };
 
+// One sign at most: from_chars takes no '+', and "+-4" read as -4 would be a value
+// Assimp refuses (found by make fuzz).
+std::string_view without_plus(std::string_view token) {
+  if (token.size() > 1 && token.front() == '+' && token[1] != '-' && token[1] != '+') {
+    token.remove_prefix(1);
+  }
+  return token;
+}
+
 std::optional<double> to_double(std::string_view token) {
-  if (!token.empty() && token.front() == '+') token.remove_prefix(1);  // from_chars takes no '+'
+  token = without_plus(token);
   double v = 0;
   const auto [end, ec] = std::from_chars(token.data(), token.data() + token.size(), v);
   if (token.empty() || ec != std::errc() || end != token.data() + token.size()) return std::nullopt;
@@ -74,7 +98,7 @@ std::optional<double> to_double(std::string_view token) {
 }
 
 std::optional<int64_t> to_integer(std::string_view token) {
-  if (!token.empty() && token.front() == '+') token.remove_prefix(1);
+  token = without_plus(token);
   int64_t v = 0;
   const auto [end, ec] = std::from_chars(token.data(), token.data() + token.size(), v);
   if (token.empty() || ec != std::errc() || end != token.data() + token.size()) return std::nullopt;
@@ -156,7 +180,7 @@ PlyHeader parse_ply_header(std::string_view bytes, const Reporter& r) {
   constexpr std::size_t kMaxHeader = 64 * 1024;
   if (bytes.rfind("ply", 0) != 0) r.fail("not a PLY file (it does not start with \"ply\")");
   PlyHeader h;
-  Lines lines(bytes.substr(0, std::min(bytes.size(), kMaxHeader)));
+  Lines lines(bytes.substr(0, std::min(bytes.size(), kMaxHeader)), r);
   std::string_view line;
   lines.next(line);  // "ply"
   if (words(line).size() != 1) r.fail("not a PLY file (its first line is not \"ply\")", 1);
@@ -388,7 +412,7 @@ void walk_binary_ply(const PlyHeader& h, std::string_view body, const Reporter& 
 }
 
 void walk_ascii_ply(const PlyHeader& h, std::string_view body, const Reporter& r) {
-  Lines lines(body, h.body_first_line);
+  Lines lines(body, r, h.body_first_line);
   const uint64_t vertices = vertex_count(h);
   std::string_view line;
   for (const PlyElement& e : h.elements) {
@@ -494,7 +518,7 @@ void check_ascii_stl(std::string_view bytes, const Reporter& r) {
   State state = State::kOutside;
   int vertices = 0;
   uint64_t facets = 0;
-  Lines lines(bytes);
+  Lines lines(bytes, r);
   std::string_view line;
   const auto numbers = [&](const std::vector<std::string_view>& w, std::size_t from,
                            bool coordinates) {
@@ -553,7 +577,7 @@ void check_stl(std::string_view bytes, const Reporter& r) {
     }
   }
   std::size_t start = 0;
-  while (start < bytes.size() && (is_blank(bytes[start]) || bytes[start] == '\n')) ++start;
+  while (start < bytes.size() && (is_blank(bytes[start]) || bytes[start] == '\n' || bytes[start] == '\r')) ++start;
   if (bytes.substr(start, 5) == "solid") {
     check_ascii_stl(bytes, r);
     return;
@@ -573,7 +597,7 @@ void check_stl(std::string_view bytes, const Reporter& r) {
 
 void check_obj(std::string_view bytes, const Reporter& r) {
   uint64_t v = 0, vt = 0, vn = 0, faces = 0;
-  Lines lines(bytes);
+  Lines lines(bytes, r);
   std::string_view line;
   // One index of a face, line or point: 1-based, or negative counting back from the last
   // one written; either way one that exists when the line is read.

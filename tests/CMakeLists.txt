@@ -13,4 +13,5 @@ add_subdirectory(capture)
 add_subdirectory(tracking)
 add_subdirectory(overlay)
 add_subdirectory(e2e)
+add_subdirectory(fuzz)      # the readers' fuzz targets: replayed here, fuzzed by `make fuzz`
 add_subdirectory(bench)     # `make bench`: figures, never pass/fail

@@ -1,3 +1,7 @@
+# Pose files on their own, so that the fuzz targets (tests/fuzz) need not build the app.
+add_library(ostd_pose_json STATIC pose_json.cpp)
+target_link_libraries(ostd_pose_json PUBLIC ostd_common nlohmann_json::nlohmann_json Eigen3::Eigen)
+
 add_library(ostd_app
   bench_command.cpp
   calibrate_camera_command.cpp
@@ -10,7 +14,6 @@ add_library(ostd_app
   frame_loop.cpp
   latency_stats.cpp
   output_devices.cpp
-  pose_json.cpp
   render_command.cpp
   run_command.cpp
   session.cpp
@@ -18,7 +21,7 @@ add_library(ostd_app
   track_command.cpp)
 target_link_libraries(ostd_app
   PRIVATE ostd_bench
-  PUBLIC ostd_config ostd_calibration ostd_model ostd_capture ostd_tracking ostd_overlay
+  PUBLIC ostd_pose_json ostd_config ostd_calibration ostd_model ostd_capture ostd_tracking ostd_overlay
          ostd_common ostd_opencv nlohmann_json::nlohmann_json Eigen3::Eigen CLI11::CLI11)
 
 add_executable(ostd main.cpp)

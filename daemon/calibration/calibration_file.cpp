@@ -9,6 +9,7 @@
 #include <cstring>
 #include <ctime>
 #include <sstream>
+#include <stdexcept>
 #include <string_view>
 #include <vector>
 
@@ -353,6 +354,10 @@ CalibrationRecord parse(const std::string& where, const std::string& text) {
     // OpenCV's parser reports truncated or corrupt YAML by throwing; its err text says
     // what it choked on, and the file name makes it actionable.
     throw Error(where + ": not a readable OpenCV YAML file (" + opencv_reason(e) + ")");
+  } catch (const std::length_error& e) {
+    // The parser has thrown the standard library's errors too, on texts the limits above
+    // let through (fuzzing found one); whatever it was, it is a file it cannot read.
+    throw Error(where + ": not a readable OpenCV YAML file (its parser failed: " + e.what() + ")");
   }
   validate_record(where, record);
   return record;

@@ -73,6 +73,9 @@ class Scanner {
 
   void add_key(Collection& map, std::string_view key) {
     const std::string k(trim(key));
+    // OpenCV's parser builds a string of negative length from some of these (a
+    // std::length_error, not its own exception); none names anything.
+    if (k.empty()) fail("a key with no name before its ':'");
     const auto [it, inserted] = map.keys.emplace(k, line_);
     if (!inserted) {
       fail(shown(k) + ": written twice in one mapping (also on line " +
@@ -247,6 +250,13 @@ class Scanner {
       blocks_.clear();  // a document starts or ends
       last_key_.clear();
       return;
+    }
+    // OpenCV takes the first line's indent as the top level's and silently ignores a
+    // later line indented less (a key dropped without a word), or loops for ever on one
+    // (found by make fuzz); files OpenCV and ROS write start their top level at column 0.
+    if (blocks_.empty() && pos > 0) {
+      fail("the top level is indented by " + std::to_string(pos) +
+           " spaces; it must start at the beginning of the line");
     }
     while (!blocks_.empty() && blocks_.back().indent > static_cast<int>(pos)) blocks_.pop_back();
     scan_block(line, pos);

@@ -539,6 +539,18 @@ TEST_F(CalibrationFile, NumbersBeyondAnyCameraOrDisplayAreRefused) {
                   "-20.8211)");
 }
 
+// Found by make fuzz: OpenCV's parser dropped keys indented less than the first one
+// without a word, looped for ever on "%YAML:1.0\n L:1\n--\n-", and threw a
+// std::length_error (not its own exception) on an empty key.
+TEST_F(CalibrationFile, AnIndentedTopLevelAndAnEmptyKeyAreRefused) {
+  const std::string bad = (dir / "bad.yaml").string();
+  EXPECT_EQ(error_for("%YAML:1.0\n L:1\n--\n-"),
+            bad + ":2: the top level is indented by 1 spaces; it must start at the beginning of "
+                  "the line");
+  EXPECT_EQ(error_for(replace(paper_text, "   dt: d\n", "   : d\n")),
+            bad + ":20: a key with no name before its ':'");
+}
+
 TEST_F(CalibrationFile, TagsOtherThanOpenCvMatricesAreRefused) {
   EXPECT_EQ(error_for(replace(paper_text, "display_width: 430",
                               "blob: !!binary |\n   AAAA\ndisplay_width: 430")),

@@ -366,5 +366,21 @@ TEST_F(MeshFiles, OnlyRegularFilesOfAKnownFormatWithinTheCapAreRead) {
   EXPECT_EQ(load_mesh(write("UPPER.PLY", binary_ply(kTriangle, {{0, 1, 2}}))).indices.size(), 3u);
 }
 
+// Assimp ends a line at \r, \f or \0 where the checker saw a separator (found by make
+// fuzz): such a character inside a line is refused, so both read the same values.
+TEST_F(MeshFiles, AControlCharacterInsideALineIsRefused) {
+  const fs::path ply = write("ff.ply", ascii_ply("0 0 0\n1 0\f0\n0 1 0\n", 3, "3 0 1 2\n", 1));
+  EXPECT_EQ(error_for(ply), "mesh " + ply.string() + ":11: a control character (0x0C) inside a line");
+  const fs::path stl = write("cr.stl", "solid t\nfacet normal 0\r\r 0 1\nendsolid t\n");
+  EXPECT_EQ(error_for(stl), "mesh " + stl.string() + ":2: a control character (0x0D) inside a line");
+  // Two signs are no number, though from_chars without the '+' would read one.
+  EXPECT_NE(error_for(write("signs.obj", "v 0 0 0\nv 1 +-2 0\nv 0 1 0\nf 1 2 3\n"))
+                .find(":2: \"+-2\" is not a number"),
+            std::string::npos);
+  // CRLF line ends are line ends, not characters inside a line.
+  EXPECT_EQ(load_mesh(write("crlf.obj", "v 0 0 0\r\nv 1 0 0\r\nv 0 1 0\r\nf 1 2 3\r\n")).indices.size(),
+            3u);
+}
+
 }  // namespace
 }  // namespace ostd::overlay
