@@ -62,16 +62,25 @@ test: deps
 	$(MAKE) --no-print-directory build
 	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS)
 
-# Every test with AddressSanitizer and UndefinedBehaviorSanitizer (GCC, the compiler of
-# the normal build): a report fails the test that made it.
+# The tests of every reader of pushed files (ASAN_TESTS; `ASAN_TESTS=all` for the whole
+# suite) built with AddressSanitizer and UndefinedBehaviorSanitizer (GCC, the compiler of
+# the normal build) in $(ASAN_BUILD); a report fails the test that made it.
+ASAN_TESTS ?= test_common test_config test_calibration_file test_calibration_store \
+              test_capture test_mesh_loader test_fuzz_regressions
+ASAN_ENV := ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:detect_stack_use_after_return=1 \
+            UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+            LSAN_OPTIONS=suppressions=$(CURDIR)/tests/fuzz/lsan.supp
 test-asan: deps
 	@[ -f $(ASAN_BUILD)/build.ninja ] || cmake -S . -B $(ASAN_BUILD) -G Ninja \
 	  -DCMAKE_BUILD_TYPE=RelWithDebInfo -DOSTD_SANITIZE=ON
+ifeq ($(ASAN_TESTS),all)
 	cmake --build $(ASAN_BUILD) -j $(JOBS)
-	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:detect_stack_use_after_return=1 \
-	UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-	LSAN_OPTIONS=suppressions=$(CURDIR)/tests/fuzz/lsan.supp \
-	  ctest --test-dir $(ASAN_BUILD) --output-on-failure -j $(JOBS)
+	$(ASAN_ENV) ctest --test-dir $(ASAN_BUILD) --output-on-failure -j $(JOBS)
+else
+	cmake --build $(ASAN_BUILD) -j $(JOBS) --target $(ASAN_TESTS)
+	@for t in $(ASAN_TESTS); do echo "make test-asan: $$t"; \
+	  $(ASAN_ENV) $(ASAN_BUILD)/bin/$$t --gtest_brief=1 || exit 1; done
+endif
 
 # Each reader's libFuzzer target for FUZZ_SECONDS (and at most FUZZ_RUNS inputs), clang
 # with ASan and UBSan; prints executions, coverage and findings, exit 1 on a finding.

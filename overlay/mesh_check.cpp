@@ -135,11 +135,21 @@ struct PlyType {
 };
 
 constexpr std::array<PlyType, 16> kPlyTypes = {{
-    {"char", 1, false, true},    {"int8", 1, false, true},     {"uchar", 1, false, false},
-    {"uint8", 1, false, false},  {"short", 2, false, true},    {"int16", 2, false, true},
-    {"ushort", 2, false, false}, {"uint16", 2, false, false},  {"int", 4, false, true},
-    {"int32", 4, false, true},   {"uint", 4, false, false},    {"uint32", 4, false, false},
-    {"float", 4, true, true},    {"float32", 4, true, true},   {"double", 8, true, true},
+    {"char", 1, false, true},
+    {"int8", 1, false, true},
+    {"uchar", 1, false, false},
+    {"uint8", 1, false, false},
+    {"short", 2, false, true},
+    {"int16", 2, false, true},
+    {"ushort", 2, false, false},
+    {"uint16", 2, false, false},
+    {"int", 4, false, true},
+    {"int32", 4, false, true},
+    {"uint", 4, false, false},
+    {"uint32", 4, false, false},
+    {"float", 4, true, true},
+    {"float32", 4, true, true},
+    {"double", 8, true, true},
     {"float64", 8, true, true},
 }};
 
@@ -232,16 +242,18 @@ PlyHeader parse_ply_header(std::string_view bytes, const Reporter& r) {
         p.name = std::string(w[2]);
         if (p.type == nullptr) r.fail("unknown PLY property type " + shown(w[1]), n);
       } else {
-        r.fail("PLY property line must be \"property <type> <name>\" or \"property list "
-               "<count type> <type> <name>\"",
-               n);
+        r.fail(
+            "PLY property line must be \"property <type> <name>\" or \"property list "
+            "<count type> <type> <name>\"",
+            n);
       }
       h.elements.back().properties.push_back(std::move(p));
     } else if (keyword != "comment" && keyword != "obj_info") {
-      r.fail("not a PLY header line (expected format, comment, element, property or "
-             "end_header): " +
-                 shown(line),
-             n);
+      r.fail(
+          "not a PLY header line (expected format, comment, element, property or "
+          "end_header): " +
+              shown(line),
+          n);
     }
   }
   r.fail("PLY header has no end_header in its first 64 KiB");
@@ -376,8 +388,8 @@ void walk_binary_ply(const PlyHeader& h, std::string_view body, const Reporter& 
     const bool is_vertex = e.name == "vertex";
     for (uint64_t record = 0; record < e.count; ++record) {
       const auto cut_short = [&] {
-        r.fail("cut short: the file ends inside " + e.name + " " + std::to_string(record) +
-               " of " + std::to_string(e.count));
+        r.fail("cut short: the file ends inside " + e.name + " " + std::to_string(record) + " of " +
+               std::to_string(e.count));
       };
       for (std::size_t i = 0; i < e.properties.size(); ++i) {
         const PlyProperty& p = e.properties[i];
@@ -386,7 +398,8 @@ void walk_binary_ply(const PlyHeader& h, std::string_view body, const Reporter& 
           if (is_vertex && (static_cast<int>(i) == e.xyz[0] || static_cast<int>(i) == e.xyz[1] ||
                             static_cast<int>(i) == e.xyz[2])) {
             const double v = read_binary(data + at, *p.type, big);
-            if (!coordinate_ok(v)) r.fail("vertex " + std::to_string(record) + " has " + coordinate_problem(v));
+            if (!coordinate_ok(v))
+              r.fail("vertex " + std::to_string(record) + " has " + coordinate_problem(v));
           }
           at += static_cast<std::size_t>(p.type->size);
           continue;
@@ -394,7 +407,8 @@ void walk_binary_ply(const PlyHeader& h, std::string_view body, const Reporter& 
         if (n - at < static_cast<std::size_t>(p.count_type->size)) cut_short();
         const double count = read_binary(data + at, *p.count_type, big);
         at += static_cast<std::size_t>(p.count_type->size);
-        if (count < 0) r.fail(e.name + " " + std::to_string(record) + " has a list of negative length");
+        if (count < 0)
+          r.fail(e.name + " " + std::to_string(record) + " has a list of negative length");
         const bool is_indices = static_cast<int>(i) == e.indices;
         if (is_indices) check_face_size(count, record, r);
         const auto items = static_cast<uint64_t>(count);
@@ -437,9 +451,9 @@ void walk_ascii_ply(const PlyHeader& h, std::string_view body, const Reporter& r
         const std::string_view token = w[t++];
         const std::optional<double> v =
             type.is_float ? to_double(token)
-                          : (to_integer(token) ? std::optional<double>(static_cast<double>(
-                                                     *to_integer(token)))
-                                               : std::nullopt);
+                          : (to_integer(token)
+                                 ? std::optional<double>(static_cast<double>(*to_integer(token)))
+                                 : std::nullopt);
         if (!v) {
           r.fail(e.name + " " + std::to_string(record) + ": " + shown(token) + " is not " +
                      (type.is_float ? "a number" : "an integer"),
@@ -451,8 +465,9 @@ void walk_ascii_ply(const PlyHeader& h, std::string_view body, const Reporter& r
         const PlyProperty& p = e.properties[i];
         if (p.count_type == nullptr) {
           const double v = value(*p.type);
-          if (is_vertex && (static_cast<int>(i) == e.xyz[0] || static_cast<int>(i) == e.xyz[1] ||
-                            static_cast<int>(i) == e.xyz[2]) &&
+          if (is_vertex &&
+              (static_cast<int>(i) == e.xyz[0] || static_cast<int>(i) == e.xyz[1] ||
+               static_cast<int>(i) == e.xyz[2]) &&
               !coordinate_ok(v)) {
             r.fail("vertex " + std::to_string(record) + " has " + coordinate_problem(v), ln);
           }
@@ -460,7 +475,8 @@ void walk_ascii_ply(const PlyHeader& h, std::string_view body, const Reporter& r
         }
         const double count = value(*p.count_type);
         const bool is_indices = static_cast<int>(i) == e.indices;
-        if (count < 0) r.fail(e.name + " " + std::to_string(record) + " has a list of negative length", ln);
+        if (count < 0)
+          r.fail(e.name + " " + std::to_string(record) + " has a list of negative length", ln);
         if (is_indices) check_face_size(count, record, r, ln);
         if (count > static_cast<double>(w.size() - t)) {
           r.fail(e.name + " " + std::to_string(record) + " has fewer values than its list says",
@@ -473,8 +489,7 @@ void walk_ascii_ply(const PlyHeader& h, std::string_view body, const Reporter& r
       }
       // One record per line, as the PLY format writes them: Assimp reads them so.
       if (t != w.size()) {
-        r.fail(e.name + " " + std::to_string(record) + " has more values than its properties",
-               ln);
+        r.fail(e.name + " " + std::to_string(record) + " has more values than its properties", ln);
       }
     }
   }
@@ -577,7 +592,9 @@ void check_stl(std::string_view bytes, const Reporter& r) {
     }
   }
   std::size_t start = 0;
-  while (start < bytes.size() && (is_blank(bytes[start]) || bytes[start] == '\n' || bytes[start] == '\r')) ++start;
+  while (start < bytes.size() &&
+         (is_blank(bytes[start]) || bytes[start] == '\n' || bytes[start] == '\r'))
+    ++start;
   if (bytes.substr(start, 5) == "solid") {
     check_ascii_stl(bytes, r);
     return;
@@ -605,8 +622,8 @@ void check_obj(std::string_view bytes, const Reporter& r) {
                                std::size_t n) {
     const std::optional<int64_t> i = to_integer(token);
     if (!i) r.fail(shown(token) + " is not an index", n);
-    const bool ok = *i > 0 ? static_cast<uint64_t>(*i) <= count
-                           : *i < 0 && static_cast<uint64_t>(-*i) <= count;
+    const bool ok =
+        *i > 0 ? static_cast<uint64_t>(*i) <= count : *i < 0 && static_cast<uint64_t>(-*i) <= count;
     if (!ok) {
       r.fail(std::string(what) + " index " + std::to_string(*i) + " is not one of the " +
                  std::to_string(count) + " written before it",
@@ -619,7 +636,8 @@ void check_obj(std::string_view bytes, const Reporter& r) {
     while (!body.empty() && is_blank(body.back())) body.remove_suffix(1);
     // Assimp joins a line ending in a backslash with the next; checking lines as they
     // are would then not be checking what Assimp reads.
-    if (!body.empty() && body.back() == '\\') r.fail("a line continued with \\ is not supported", n);
+    if (!body.empty() && body.back() == '\\')
+      r.fail("a line continued with \\ is not supported", n);
     const std::vector<std::string_view> w = words(line);
     if (w.empty() || w[0].front() == '#') continue;
     const std::string_view k = w[0];
@@ -640,9 +658,11 @@ void check_obj(std::string_view bytes, const Reporter& r) {
     } else if (k == "f" || k == "l" || k == "p") {
       const std::size_t min = k == "f" ? 3 : k == "l" ? 2 : 1;
       if (w.size() - 1 < min) {
-        r.fail(std::string(k == "f" ? "a face" : k == "l" ? "a line" : "a point") + " with " +
-                   std::to_string(w.size() - 1) + " vertices (at least " + std::to_string(min) +
-                   ")",
+        r.fail(std::string(k == "f"   ? "a face"
+                           : k == "l" ? "a line"
+                                      : "a point") +
+                   " with " + std::to_string(w.size() - 1) + " vertices (at least " +
+                   std::to_string(min) + ")",
                n);
       }
       for (std::size_t i = 1; i < w.size(); ++i) {
@@ -652,11 +672,13 @@ void check_obj(std::string_view bytes, const Reporter& r) {
         check_index(ref.substr(0, s1), v, "vertex", n);
         if (s1 == std::string_view::npos) continue;
         const std::size_t s2 = ref.find('/', s1 + 1);
-        const std::string_view t = ref.substr(s1 + 1, s2 == std::string_view::npos ? s2 : s2 - s1 - 1);
+        const std::string_view t =
+            ref.substr(s1 + 1, s2 == std::string_view::npos ? s2 : s2 - s1 - 1);
         if (!t.empty()) check_index(t, vt, "texture coordinate", n);
         if (s2 != std::string_view::npos) {
           const std::string_view nn = ref.substr(s2 + 1);
-          if (nn.find('/') != std::string_view::npos) r.fail(shown(ref) + " is not a vertex reference", n);
+          if (nn.find('/') != std::string_view::npos)
+            r.fail(shown(ref) + " is not a vertex reference", n);
           check_index(nn, vn, "normal", n);
         }
       }

@@ -166,7 +166,8 @@ Mesh load_mesh_from_memory(std::string_view bytes, MeshFormat format, const std:
                               aiPrimitiveType_POINT | aiPrimitiveType_LINE);
   // Imported without post-processing first, so that check_scene sees what the reader
   // made before any step of Assimp's works on it.
-  const aiScene* scene = importer.ReadFileFromMemory(data.data(), data.size(), 0, assimp_hint(format));
+  const aiScene* scene =
+      importer.ReadFileFromMemory(data.data(), data.size(), 0, assimp_hint(format));
   if (scene == nullptr || scene->mRootNode == nullptr) {
     throw Error("mesh " + name + ": Assimp cannot read it: " + importer.GetErrorString());
   }

@@ -82,9 +82,9 @@ bool CalibrationWatcher::arm() {
   // between, the next check sees a folder other than the recorded one and arms again.
   watched_dir_ = identity(dir_);
   if (!watched_dir_.exists) return false;
-  dir_watch_ = ::inotify_add_watch(inotify_fd_, dir_.c_str(),
-                                   IN_CLOSE_WRITE | IN_MOVED_TO | IN_MOVE_SELF | IN_DELETE_SELF |
-                                       IN_ONLYDIR);
+  dir_watch_ = ::inotify_add_watch(
+      inotify_fd_, dir_.c_str(),
+      IN_CLOSE_WRITE | IN_MOVED_TO | IN_MOVE_SELF | IN_DELETE_SELF | IN_ONLYDIR);
   if (dir_watch_ < 0) {
     if (errno == ENOENT || errno == ENOTDIR) {
       watched_dir_ = Identity{};  // gone again: the parent's watch or the check sees it return
@@ -161,9 +161,10 @@ CalibrationReloader::CalibrationReloader(std::filesystem::path file,
       log_(log) {
   // The daemon starting is when the store's leftovers are cleaned: temporary files of
   // writers killed mid-write, which would otherwise pile up for ever.
-  for (const std::filesystem::path& removed : calibration::CalibrationStore(file_).remove_leftovers())
-    log_ << "ostd: removed " << removed.string() << ", left by a calibration writer that was stopped"
-         << std::endl;
+  for (const std::filesystem::path& removed :
+       calibration::CalibrationStore(file_).remove_leftovers())
+    log_ << "ostd: removed " << removed.string()
+         << ", left by a calibration writer that was stopped" << std::endl;
 }
 
 std::optional<CalibrationUpdate> CalibrationReloader::poll(const model::Calibration& in_use) {

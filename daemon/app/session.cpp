@@ -162,7 +162,8 @@ SessionCheck check_session(const std::filesystem::path& config_file, const Overr
   }
 
   if (out.problems.empty()) {
-    out.session = Session{std::move(cfg), *calibration, std::move(*case_file.value), std::move(scene)};
+    out.session =
+        Session{std::move(cfg), *calibration, std::move(*case_file.value), std::move(scene)};
   }
   return out;
 }

@@ -31,9 +31,9 @@ namespace {
 // display can be. Each is far outside any real device, and keeps what check-config calls
 // valid inside what the renderer can draw (a scale factor of 1e300 made the depth of
 // Eq. 10 overflow).
-constexpr double kMaxPixels = 1e6;        // |entries of K| in pixels
-constexpr double kMaxTranslationMm = 1e5;  // T_eye_cam: 100 m
-constexpr double kMaxScaleFactor = 1000;   // Eq. 8: the paper's device has 4.7
+constexpr double kMaxPixels = 1e6;                       // |entries of K| in pixels
+constexpr double kMaxTranslationMm = 1e5;                // T_eye_cam: 100 m
+constexpr double kMaxScaleFactor = 1000;                 // Eq. 8: the paper's device has 4.7
 constexpr int kMinImageSide = 16, kMaxImageSide = 8192;  // the bounds of camera.width/height
 
 // Singular values below this fraction of the largest count as zero when checking the
@@ -189,7 +189,8 @@ void validate(const std::string& where, const model::Calibration& c) {
     fail("camera_matrix", "expected a 3×3 matrix with fx, fy > 0 (every entry within ±" +
                               format_number(kMaxPixels) + " px), got fx = " + format_number(k.fx) +
                               ", fy = " + format_number(k.fy) + ", cx = " + format_number(k.cx) +
-                              ", cy = " + format_number(k.cy) + ", skew = " + format_number(k.skew));
+                              ", cy = " + format_number(k.cy) +
+                              ", skew = " + format_number(k.skew));
   }
   const model::Distortion& d = c.distortion;
   if (!(std::isfinite(d.k1) && std::isfinite(d.k2) && std::isfinite(d.p1) && std::isfinite(d.p2) &&
@@ -197,7 +198,8 @@ void validate(const std::string& where, const model::Calibration& c) {
     fail("distortion_coefficients", "expected a 1×5 matrix (k1 k2 p1 p2 k3) of finite numbers");
   }
   const auto in_range = [&](const char* key, int v, int lo, int hi) {
-    if (v < lo || v > hi) fail(key, "expected " + integer_range(lo, hi) + ", got " + std::to_string(v));
+    if (v < lo || v > hi)
+      fail(key, "expected " + integer_range(lo, hi) + ", got " + std::to_string(v));
   };
   in_range("image_width", c.image_width, kMinImageSide, kMaxImageSide);
   in_range("image_height", c.image_height, kMinImageSide, kMaxImageSide);
@@ -215,8 +217,8 @@ void validate(const std::string& where, const model::Calibration& c) {
   if (c.T_eye_cam.topRightCorner<3, 1>().cwiseAbs().maxCoeff() > kMaxTranslationMm) {
     fail("T_eye_cam", "expected a translation within " + format_number(kMaxTranslationMm) +
                           " mm, got (" + format_number(c.T_eye_cam(0, 3)) + ", " +
-                          format_number(c.T_eye_cam(1, 3)) + ", " + format_number(c.T_eye_cam(2, 3)) +
-                          ")");
+                          format_number(c.T_eye_cam(1, 3)) + ", " +
+                          format_number(c.T_eye_cam(2, 3)) + ")");
   }
   if (!(std::isfinite(c.scale_factor) && c.scale_factor > 0.0 &&
         c.scale_factor <= kMaxScaleFactor)) {

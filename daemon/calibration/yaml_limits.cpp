@@ -78,8 +78,8 @@ class Scanner {
     if (k.empty()) fail("a key with no name before its ':'");
     const auto [it, inserted] = map.keys.emplace(k, line_);
     if (!inserted) {
-      fail(shown(k) + ": written twice in one mapping (also on line " +
-           std::to_string(it->second) + "); which one is meant cannot be told, so neither is taken");
+      fail(shown(k) + ": written twice in one mapping (also on line " + std::to_string(it->second) +
+           "); which one is meant cannot be told, so neither is taken");
     }
     last_key_ = k;
   }
@@ -121,7 +121,7 @@ class Scanner {
     if (end == std::string_view::npos) end = line.size();
     const std::string_view name = line.substr(pos, end - pos);
     static constexpr std::string_view kAllowed[] = {"!!opencv-matrix", "!!int", "!!float",
-                                                    "!!str", "!!seq", "!!map"};
+                                                    "!!str",           "!!seq", "!!map"};
     bool ok = false;
     for (const std::string_view a : kAllowed) ok = ok || name == a;
     if (!ok) {

@@ -85,7 +85,7 @@ class VideoSource final : public FrameSource {
   uint64_t sequence_ = 0;
   int width_ = 0, height_ = 0;
   double fps_ = 0;
-  int64_t frame_count_ = 0;  // as the container states it; 0 if unknown
+  int64_t frame_count_ = 0;       // as the container states it; 0 if unknown
   int64_t frames_this_pass_ = 0;  // delivered since the file was (re)opened
 };
 

@@ -33,6 +33,11 @@ void check_size(const ImageSize& size, const std::string& where) {
   }
 }
 
+std::string chunk_past_the_end(const std::string& where, const std::string& type, std::size_t at) {
+  return where + ": PNG cut short: its " + type + " chunk at byte " + std::to_string(at) +
+         " runs past the end of the file";
+}
+
 // PNG: the signature, then chunks (length, type, data, CRC) up to IEND, the first IHDR.
 ImageSize walk_png(const unsigned char* d, std::size_t n, const std::string& where) {
   ImageSize size;
@@ -41,10 +46,7 @@ ImageSize walk_png(const unsigned char* d, std::size_t n, const std::string& whe
     if (n - at < 12) throw Error(where + ": PNG cut short: the file ends before its IEND chunk");
     const uint32_t length = big_endian(d + at, 4);
     const std::string type(reinterpret_cast<const char*>(d + at + 4), 4);
-    if (length > n - at - 12) {
-      throw Error(where + ": PNG cut short: its " + type + " chunk at byte " + std::to_string(at) +
-                  " runs past the end of the file");
-    }
+    if (length > n - at - 12) throw Error(chunk_past_the_end(where, type, at));
     if (first) {
       if (type != "IHDR" || length != 13) throw Error(where + ": PNG without an IHDR chunk first");
       size = {big_endian(d + at + 8, 4), big_endian(d + at + 12, 4)};
@@ -73,13 +75,13 @@ ImageSize walk_jpeg(const unsigned char* d, std::size_t n, const std::string& wh
       --at;
       continue;
     }
-    if (marker == 0xd9) break;                                    // EOI
+    if (marker == 0xd9) break;                                           // EOI
     if (marker == 0x01 || (marker >= 0xd0 && marker <= 0xd7)) continue;  // no length
     if (n - at < 2) throw Error(cut);
     const uint32_t length = big_endian(d + at, 2);
     if (length < 2 || length > n - at) throw Error(cut);
-    const bool sof = marker >= 0xc0 && marker <= 0xcf && marker != 0xc4 && marker != 0xc8 &&
-                     marker != 0xcc;
+    const bool sof =
+        marker >= 0xc0 && marker <= 0xcf && marker != 0xc4 && marker != 0xc8 && marker != 0xcc;
     if (sof) {
       if (length < 8) throw Error(where + ": JPEG frame header too short (damaged file)");
       size = {big_endian(d + at + 5, 2), big_endian(d + at + 3, 2)};
@@ -112,7 +114,9 @@ bool has_image_extension(const fs::path& p) {
 std::string frame_size_problem(int64_t width, int64_t height) {
   const auto within = [](int64_t v) { return v >= kMinFrameSide && v <= kMaxFrameSide; };
   if (within(width) && within(height)) return "";
-  const auto size = [](int64_t w, int64_t h) { return std::to_string(w) + "×" + std::to_string(h); };
+  const auto size = [](int64_t w, int64_t h) {
+    return std::to_string(w) + "×" + std::to_string(h);
+  };
   return size(width, height) + " pixels; a frame is " + size(kMinFrameSide, kMinFrameSide) +
          " to " + size(kMaxFrameSide, kMaxFrameSide);
 }

@@ -5,8 +5,9 @@
 #include <unistd.h>
 
 #include <cerrno>
-#include <cstdio>
 #include <cstring>
+#include <initializer_list>
+#include <utility>
 
 #include "daemon/common/error.hpp"
 
@@ -44,8 +45,8 @@ class Descriptor {
 
 // Opens `file` and checks the descriptor; sets `problem` and returns -1 when refused.
 // O_NONBLOCK makes opening a FIFO without a writer return at once instead of waiting.
-int open_checked(const std::filesystem::path& file, std::string_view what,
-                 std::uintmax_t max_bytes, struct stat& st, std::string& problem) {
+int open_checked(const std::filesystem::path& file, std::string_view what, std::uintmax_t max_bytes,
+                 struct stat& st, std::string& problem) {
   const std::string cannot = "cannot read " + std::string(what) + ": ";
   const int fd = ::open(file.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
   if (fd < 0) {
@@ -76,17 +77,11 @@ std::string describe_bytes(std::uintmax_t bytes) {
   // Whole units where the size is one (caps are), exact bytes otherwise, so that a size
   // and a cap close to it never print alike.
   constexpr std::uintmax_t kKiB = 1024, kMiB = kKiB * 1024, kGiB = kMiB * 1024;
-  char text[64];
-  if (bytes >= kGiB && bytes % kGiB == 0) {
-    std::snprintf(text, sizeof text, "%ju GiB", bytes / kGiB);
-  } else if (bytes >= kMiB && bytes % kMiB == 0) {
-    std::snprintf(text, sizeof text, "%ju MiB", bytes / kMiB);
-  } else if (bytes >= kKiB && bytes % kKiB == 0) {
-    std::snprintf(text, sizeof text, "%ju KiB", bytes / kKiB);
-  } else {
-    std::snprintf(text, sizeof text, "%ju bytes", bytes);
+  for (const auto& [unit, name] :
+       {std::pair{kGiB, " GiB"}, std::pair{kMiB, " MiB"}, std::pair{kKiB, " KiB"}}) {
+    if (bytes >= unit && bytes % unit == 0) return std::to_string(bytes / unit) + name;
   }
-  return text;
+  return std::to_string(bytes) + " bytes";
 }
 
 std::optional<std::string> try_read_bounded_file(const std::filesystem::path& file,

@@ -24,8 +24,7 @@ const Bounds kRotationDeg = from_to(-360, 360);
 std::array<double, 16> read_placement(Checker& c, TableReader& t) {
   std::array<double, 3> position{0, 0, 0}, rotation{0, 0, 0};
   t.field("position_mm", [&](const toml::node& n, const std::string& key) {
-    set(position,
-        c.numbers<3>(n, key, {kPositionMm, kPositionMm, kPositionMm}, {"x", "y", "z"}));
+    set(position, c.numbers<3>(n, key, {kPositionMm, kPositionMm, kPositionMm}, {"x", "y", "z"}));
   });
   t.field("rotation_deg", [&](const toml::node& n, const std::string& key) {
     set(rotation, c.numbers<3>(n, key, {kRotationDeg, kRotationDeg, kRotationDeg},
@@ -171,10 +170,9 @@ Parsed<Case> parse_case_text(std::string_view text, const fs::path& file_for_mes
 }
 
 Parsed<Case> parse_case_file(const fs::path& file, std::string_view dictionary) {
-  return parse_file<Case>(file, "case file", kMaxCaseBytes,
-                          [dictionary](Checker& c, const toml::table& t) {
-                            return read_case(c, t, dictionary);
-                          });
+  return parse_file<Case>(
+      file, "case file", kMaxCaseBytes,
+      [dictionary](Checker& c, const toml::table& t) { return read_case(c, t, dictionary); });
 }
 
 }  // namespace ostd::config

@@ -46,7 +46,8 @@ int line_of_overlong_key(std::string_view text) {
   const auto at = [&](std::string_view s) { return text.substr(i, s.size()) == s; };
   while (i < text.size()) {
     // The start of a line outside any open value: a key, or a header's key.
-    Where where = brackets.empty() ? Where::kKey : (brackets.back() == '[' ? Where::kValue : Where::kKey);
+    Where where =
+        brackets.empty() ? Where::kKey : (brackets.back() == '[' ? Where::kValue : Where::kKey);
     int parts = 1;
     bool in_header = false;
     while (i < text.size() && text[i] != '\n') {
@@ -61,7 +62,8 @@ int line_of_overlong_key(std::string_view text) {
       }
       if (c == '"' || c == '\'') {  // a one-line string, with escapes in "..." only
         ++i;
-        while (i < text.size() && text[i] != c && text[i] != '\n') i += (c == '"' && text[i] == '\\') ? 2 : 1;
+        while (i < text.size() && text[i] != c && text[i] != '\n')
+          i += (c == '"' && text[i] == '\\') ? 2 : 1;
         if (i < text.size() && text[i] == c) ++i;
         continue;
       }
@@ -251,8 +253,8 @@ void Checker::expected(const toml::node& node, std::string_view key, std::string
   report(line_of(node), key, std::move(message));
 }
 
-std::optional<int64_t> Checker::integer(const toml::node& node, std::string_view key,
-                                        Bounds bounds, std::string_view note) {
+std::optional<int64_t> Checker::integer(const toml::node& node, std::string_view key, Bounds bounds,
+                                        std::string_view note) {
   const std::string what = "an integer" + bounds.describe() + parenthesised(note);
   const auto* value = node.as_integer();
   if (value == nullptr) {
@@ -388,7 +390,10 @@ void Checker::report_unknown(const Unknown& u) {
                join(siblings);
   }
   std::string shown = key.full();
-  if (shown.size() > kLongestTypo) shown = shown.substr(0, kLongestTypo) + "...";
+  if (shown.size() > kLongestTypo) {
+    shown.resize(kLongestTypo);
+    shown += "...";
+  }
   report(u.line, shown, std::move(message));
 }
 

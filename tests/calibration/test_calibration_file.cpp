@@ -470,17 +470,17 @@ TEST_F(CalibrationFile, IdsAndResidualsAreChecked) {
   EXPECT_EQ(load_calibration_record(dir / "bad.yaml").rms_px, 0.25);
 }
 
-
 // ---- input hardening: limits before OpenCV's parser sees a byte -----------------------
 
 // OpenCV's YAML parser recursed once per level: 40 000 levels (80 KB) overflowed the stack.
 TEST_F(CalibrationFile, DeepNestingIsRefusedAtItsLineBeforeOpenCvParsesIt) {
   const std::string bad = (dir / "bad.yaml").string();
-  const std::string nested =
-      "%YAML:1.0\n---\nschema_version: 1\nx: " + std::string(40000, '[') + std::string(40000, ']') + "\n";
+  const std::string nested = "%YAML:1.0\n---\nschema_version: 1\nx: " + std::string(40000, '[') +
+                             std::string(40000, ']') + "\n";
   EXPECT_EQ(error_for(nested),
-            bad + ":4: nested more than 16 levels deep (a calibration is four); refused before "
-                  "parsing");
+            bad +
+                ":4: nested more than 16 levels deep (a calibration is four); refused before "
+                "parsing");
   std::string dashes = "%YAML:1.0\n---\nx: ";
   for (int i = 0; i < 40000; ++i) dashes += "- ";
   EXPECT_THAT(error_for(dashes + "1\n"), StartsWith(bad + ":3: nested more than 16 levels"));
@@ -498,11 +498,13 @@ TEST_F(CalibrationFile, DeepNestingIsRefusedAtItsLineBeforeOpenCvParsesIt) {
 TEST_F(CalibrationFile, AKeyWrittenTwiceIsRefusedNamingBothLines) {
   const std::string bad = (dir / "bad.yaml").string();
   EXPECT_EQ(error_for(paper_text + "scale_factor: 2.0\n"),
-            bad + ":42: scale_factor: written twice in one mapping (also on line 39); which one "
-                  "is meant cannot be told, so neither is taken");
+            bad +
+                ":42: scale_factor: written twice in one mapping (also on line 39); which one "
+                "is meant cannot be told, so neither is taken");
   EXPECT_EQ(error_for(replace(paper_text, "   rows: 3\n", "   rows: 3\n   rows: 3\n")),
-            bad + ":19: rows: written twice in one mapping (also on line 18); which one is "
-                  "meant cannot be told, so neither is taken");
+            bad +
+                ":19: rows: written twice in one mapping (also on line 18); which one is "
+                "meant cannot be told, so neither is taken");
   EXPECT_THAT(error_for(replace(paper_text, "display_width: 430",
                                 "residuals: {rms_px: 0.5, rms_px: 0.25}\ndisplay_width: 430")),
               StartsWith(bad + ":40: rms_px: written twice in one mapping (also on line 40)"));
@@ -514,13 +516,15 @@ TEST_F(CalibrationFile, IntegersOutsideIntOrWithALeadingZeroAreRefusedNotWrapped
   const std::string bad = (dir / "bad.yaml").string();
   // 4294967297 = 2^32 + 1: OpenCV stores it in an int, where it is 1.
   EXPECT_EQ(error_for(replace(paper_text, "display_width: 430", "display_width: 4294967297")),
-            bad + ":40: display_width: integer 4294967297 is out of range (-2147483648 to "
-                  "2147483647)");
+            bad +
+                ":40: display_width: integer 4294967297 is out of range (-2147483648 to "
+                "2147483647)");
   EXPECT_EQ(error_for(replace(paper_text, "   rows: 3", "   rows: -99999999999")),
             bad + ":18: rows: integer -99999999999 is out of range (-2147483648 to 2147483647)");
   EXPECT_EQ(error_for(replace(paper_text, "image_width: 640", "image_width: 0640")),
-            bad + ":29: image_width: integer 0640 has a leading zero, which OpenCV reads as "
-                  "octal; write it without");
+            bad +
+                ":29: image_width: integer 0640 has a leading zero, which OpenCV reads as "
+                "octal; write it without");
   EXPECT_EQ(error_for(replace(paper_text, "data: [ 0., 0., 0., 0., 0. ]",
                               "data: [ 0, 0, 0, 0, 99999999999 ]")),
             bad + ":28: data: integer 99999999999 is out of range (-2147483648 to 2147483647)");
@@ -535,8 +539,9 @@ TEST_F(CalibrationFile, NumbersBeyondAnyCameraOrDisplayAreRefused) {
               StartsWith(bad + ": camera_matrix: expected a 3×3 matrix with fx, fy > 0 (every "
                                "entry within ±1000000 px), got fx = 52000000"));
   EXPECT_EQ(error_for(replace(paper_text, "-121.241", "-1.2e6")),
-            bad + ": T_eye_cam: expected a translation within 100000 mm, got (-1200000, 2.0144, "
-                  "-20.8211)");
+            bad +
+                ": T_eye_cam: expected a translation within 100000 mm, got (-1200000, 2.0144, "
+                "-20.8211)");
 }
 
 // Found by make fuzz: OpenCV's parser dropped keys indented less than the first one
@@ -545,8 +550,9 @@ TEST_F(CalibrationFile, NumbersBeyondAnyCameraOrDisplayAreRefused) {
 TEST_F(CalibrationFile, AnIndentedTopLevelAndAnEmptyKeyAreRefused) {
   const std::string bad = (dir / "bad.yaml").string();
   EXPECT_EQ(error_for("%YAML:1.0\n L:1\n--\n-"),
-            bad + ":2: the top level is indented by 1 spaces; it must start at the beginning of "
-                  "the line");
+            bad +
+                ":2: the top level is indented by 1 spaces; it must start at the beginning of "
+                "the line");
   EXPECT_EQ(error_for(replace(paper_text, "   dt: d\n", "   : d\n")),
             bad + ":20: a key with no name before its ':'");
 }
@@ -561,7 +567,8 @@ TEST_F(CalibrationFile, TagsOtherThanOpenCvMatricesAreRefused) {
 TEST_F(CalibrationFile, OnlyARegularFileWithinTheCapIsRead) {
   const fs::path fifo = dir / "fifo.yaml";
   ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
-  EXPECT_EQ(load_error(fifo), fifo.string() + ": cannot read calibration: not a regular file (a FIFO)");
+  EXPECT_EQ(load_error(fifo),
+            fifo.string() + ": cannot read calibration: not a regular file (a FIFO)");
   EXPECT_EQ(load_error("/dev/zero"),
             "/dev/zero: cannot read calibration: not a regular file (a character device)");
   const fs::path big = dir / "big.yaml";

@@ -3,8 +3,8 @@
 // moment never leaves a current calibration that cannot be read.
 #include <fcntl.h>
 #include <signal.h>
-#include <sys/file.h>
 #include <stdlib.h>
+#include <sys/file.h>
 #include <sys/wait.h>
 #include <unistd.h>
 

@@ -112,7 +112,6 @@ TEST_F(Watcher, ReloaderRefusesBadAndMismatchedFilesAndSaysSo) {
   EXPECT_THAT(log.str(), HasSubstr("ostd: calibration reloaded from "));
 }
 
-
 // The folder of the calibration replaced under the watcher: renamed away and made again,
 // or replaced by another folder renamed over it. The watcher follows the path.
 TEST_F(Watcher, FollowsThePathWhenItsFolderIsRenamedAwayAndMadeAgain) {

@@ -142,7 +142,8 @@ cv::Mat render_board(const model::Intrinsics& k, const Eigen::Matrix4d& T, int c
     for (int u = 0; u < 640; ++u) {
       double sum = 0.0;
       for (int s = 0; s < 16; ++s) {
-        const double pu = u + ((s % 4) + 0.5) / 4.0 - 0.5, pv = v + ((s / 4) + 0.5) / 4.0 - 0.5;
+        const int column = s % 4, row = s / 4;  // a 4×4 grid of samples in the pixel
+        const double pu = u + (column + 0.5) / 4.0 - 0.5, pv = v + (row + 0.5) / 4.0 - 0.5;
         const double y = (pv - k.cy) / k.fy;
         const Eigen::Vector3d ray((pu - k.cx - k.skew * y) / k.fx, y, 1.0);
         const Eigen::Vector3d q = R.transpose() * (ray * (d / n.dot(ray)) - t);
@@ -434,12 +435,13 @@ TEST(SpaamPointsFile, WhatIsNotAPointsFileIsRefusedWithoutBeingReadWhole) {
   TempDir d;
   const fs::path fifo = d.path() / "fifo.csv";
   ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
-  EXPECT_EQ(read_error(fifo), fifo.string() +
-                                  ": cannot read the SPAAM points: not a regular file (a FIFO)");
+  EXPECT_EQ(read_error(fifo),
+            fifo.string() + ": cannot read the SPAAM points: not a regular file (a FIFO)");
   EXPECT_EQ(read_error("/dev/zero"),
             "/dev/zero: cannot read the SPAAM points: not a regular file (a character device)");
   const fs::path f = d.path() / "points.csv";
-  write_text(f, std::string("x_mm,y_mm,z_mm,u_px,v_px\n1,2,3\0,4,5\n", 39));
+  using namespace std::string_literals;
+  write_text(f, "x_mm,y_mm,z_mm,u_px,v_px\n1,2,3\0,4,5\n"s);
   EXPECT_THAT(read_error(f), HasSubstr(f.string() + ":2: not a text line"));
   write_text(f, "x_mm,y_mm,z_mm,u_px,v_px\n1,2,3e7,10,20\n");
   EXPECT_THAT(read_error(f), HasSubstr(f.string() + ":2: column z_mm: 3e7 is beyond 1e+05 mm"));

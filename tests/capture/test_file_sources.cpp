@@ -3,9 +3,9 @@
 #include <sys/stat.h>
 
 #include <cstdlib>
-#include <iterator>
 #include <fstream>
 #include <functional>
+#include <iterator>
 #include <string>
 #include <vector>
 
@@ -191,7 +191,6 @@ TEST(VideoSource, UndecodableFileIsErrorNamingIt) {
       << msg;
 }
 
-
 // ---- input hardening: damaged recordings are refused by name, never played ------------
 
 std::string encoded(const std::string& ext, const cv::Mat& image) {
@@ -250,7 +249,8 @@ TEST(DecodeGreyImage, DamagedImageDataIsRefused) {
   std::string png = encoded(".png", gradient({64, 48}));
   png[png.find("IDAT") + 10] ^= 0x55;  // the chunk's CRC no longer matches
   EXPECT_EQ(error_of_decoding(png), "frame.img: cannot decode (damaged image data)");
-  EXPECT_EQ(error_of_decoding(""), "frame.img: not a PNG or JPEG image (its first bytes are neither's)");
+  EXPECT_EQ(error_of_decoding(""),
+            "frame.img: not a PNG or JPEG image (its first bytes are neither's)");
 }
 
 TEST(ImagesSource, ACutShortJpegInARecordingIsRefusedByName) {
@@ -307,8 +307,9 @@ TEST(VideoSource, AVideoCutShortIsRefusedNeverPlayedShort) {
 TEST(VideoSource, AFifoOrATinyVideoIsRefused) {
   TempDir dir;
   ASSERT_EQ(::mkfifo((dir / "fifo.avi").c_str(), 0600), 0);
-  EXPECT_EQ(error_of([&] { open_uri("video:" + (dir / "fifo.avi").string()); }),
-            "video:" + (dir / "fifo.avi").string() + ": cannot read video: not a regular file (a FIFO)");
+  EXPECT_EQ(
+      error_of([&] { open_uri("video:" + (dir / "fifo.avi").string()); }),
+      "video:" + (dir / "fifo.avi").string() + ": cannot read video: not a regular file (a FIFO)");
   cv::VideoWriter w((dir / "tiny.avi").string(), cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 10.0,
                     cv::Size(8, 8), true);
   ASSERT_TRUE(w.isOpened());

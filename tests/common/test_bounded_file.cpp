@@ -29,7 +29,7 @@ class BoundedFile : public ::testing::Test {
   void TearDown() override { fs::remove_all(dir_); }
 
   fs::path write(const std::string& name, const std::string& bytes) const {
-    const fs::path file = dir_ / name;
+    fs::path file = dir_ / name;
     std::ofstream(file, std::ios::binary) << bytes;
     return file;
   }
@@ -76,7 +76,8 @@ TEST_F(BoundedFile, RefusesAMissingFileAndAFolder) {
 TEST_F(BoundedFile, RefusesAFifoWithoutWaitingForAWriter) {
   const fs::path fifo = dir_ / "fifo";
   ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
-  EXPECT_EQ(error_of(fifo, 100), fifo.string() + ": cannot read test file: not a regular file (a FIFO)");
+  EXPECT_EQ(error_of(fifo, 100),
+            fifo.string() + ": cannot read test file: not a regular file (a FIFO)");
   EXPECT_EQ(bounded_file_problem(fifo, "test file", 100),
             "cannot read test file: not a regular file (a FIFO)");
 }
@@ -97,7 +98,8 @@ TEST_F(BoundedFile, TheTryFormGivesTheProblemWithoutThePath) {
 TEST_F(BoundedFile, CheckWithoutReadingAppliesTheSameRules) {
   const fs::path file = write("video", std::string(100, 'v'));
   EXPECT_EQ(bounded_file_problem(file, "video", 100), "");
-  EXPECT_EQ(bounded_file_problem(file, "video", 99), "video too large: 100 bytes (at most 99 bytes)");
+  EXPECT_EQ(bounded_file_problem(file, "video", 99),
+            "video too large: 100 bytes (at most 99 bytes)");
   EXPECT_EQ(bounded_file_problem(dir_ / "missing", "video", 99),
             "cannot read video: No such file or directory");
 }

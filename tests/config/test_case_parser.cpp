@@ -279,14 +279,17 @@ TEST(CaseFileMissing, NamesTheFileAndTheOsError) {
 TEST_F(CaseFile, PlacementsAreBoundedLikeTheGeometryTheyAre) {
   const std::string base = "name = \"c\"\n[[object]]\nname = \"a\"\nmesh = \"jaw.ply\"\n";
   EXPECT_EQ(only_problem(base + "position_mm = [0, 1e300, 0]\n"),
-            file() + ":5: object[0].position_mm[1]: expected a number from -10000 to 10000 (y), "
-                     "got 1e+300");
+            file() +
+                ":5: object[0].position_mm[1]: expected a number from -10000 to 10000 (y), "
+                "got 1e+300");
   EXPECT_EQ(only_problem(base + "rotation_deg = [0, 0, -720]\n"),
-            file() + ":5: object[0].rotation_deg[2]: expected a number from -360 to 360 "
-                     "(about z), got -720");
+            file() +
+                ":5: object[0].rotation_deg[2]: expected a number from -360 to 360 "
+                "(about z), got -720");
   EXPECT_EQ(only_problem(base + "[[marker]]\nid = 0\nsize_mm = 50\nposition_mm = [nan, 0, 0]\n"),
-            file() + ":8: marker[0].position_mm[0]: expected a finite number from -10000 to "
-                     "10000 (x), got nan");
+            file() +
+                ":8: marker[0].position_mm[0]: expected a finite number from -10000 to "
+                "10000 (x), got nan");
   EXPECT_TRUE(parse(base + "position_mm = [-10000, 10000, 0]\nrotation_deg = [360, -360, 0]\n")
                   .problems.empty());
 }

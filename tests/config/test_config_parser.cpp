@@ -25,6 +25,7 @@ const fs::path kShippedConfig = kSourceDir / "config" / "ostd.toml";
 
 std::vector<std::string> messages(const std::vector<Diagnostic>& problems) {
   std::vector<std::string> out;
+  out.reserve(problems.size());
   for (const Diagnostic& d : problems) out.push_back(d.to_string());
   return out;
 }
@@ -532,8 +533,7 @@ TEST(ConfigHardening, DotsInValuesStringsAndCommentsAreNotKeyParts) {
   for (int i = 0; i < 40; ++i) floats += std::string(i ? ", " : "") + "1.5";
   floats += "]";
   const std::string text = "# " + many_dots + "\n[display]\npng = \"" + many_dots +
-                           "png\"\n[sim]\n" + "center_mm = [1.5,\n 2.5]  # " + many_dots +
-                           "\n";
+                           "png\"\n[sim]\n" + "center_mm = [1.5,\n 2.5]  # " + many_dots + "\n";
   EXPECT_EQ(problems_of(text), std::vector<std::string>{});
   // A multi-line string may hold anything, a header-like line of dots included.
   EXPECT_EQ(only_problem("x = \"\"\"\n[" + many_dots + "]\n\"\"\"\n"),
@@ -557,7 +557,8 @@ TEST(ConfigHardening, AHugeUnknownKeyIsReportedShortAndWithoutASuggestionSearch)
 }
 
 TEST(ConfigHardening, AHugeStringIsShownByItsStartAndLength) {
-  const std::string problem = only_problem("[camera]\nsource = \"" + std::string(5000, 'x') + "\"\n");
+  const std::string problem =
+      only_problem("[camera]\nsource = \"" + std::string(5000, 'x') + "\"\n");
   EXPECT_LT(problem.size(), 400u);
   EXPECT_NE(problem.find("... (5000 characters)"), std::string::npos) << problem;
 }
@@ -570,7 +571,8 @@ TEST(ConfigHardening, IntegersAreRangeCheckedWithoutWrapping) {
             "test.toml:2: display.png_every: expected an integer of at least 0, got "
             "9223372036854775807 (too large for this key)");
   // Past int64 is not an integer TOML can hold: a syntax error at its line.
-  EXPECT_EQ(only_problem("[run]\nframes = 99999999999999999999\n").rfind("test.toml:2: TOML syntax error", 0),
+  EXPECT_EQ(only_problem("[run]\nframes = 99999999999999999999\n")
+                .rfind("test.toml:2: TOML syntax error", 0),
             0u);
 }
 

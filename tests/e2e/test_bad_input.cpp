@@ -37,10 +37,9 @@ class BadInput : public ::testing::Test {
   }
   // A config naming `calibration` (relative to dir_) and the shipped case; `extra` after.
   fs::path config(const std::string& calibration, const std::string& extra = "") {
-    return write("ostd.toml", "calibration = \"" + (dir_ / calibration).string() + "\"\n" +
-                                  "case = \"" +
-                                  (source_config_dir() / "cases/example/case.toml").string() +
-                                  "\"\n" + extra);
+    return write("ostd.toml",
+                 "calibration = \"" + (dir_ / calibration).string() + "\"\n" + "case = \"" +
+                     (source_config_dir() / "cases/example/case.toml").string() + "\"\n" + extra);
   }
   // check-config on a config whose calibration is `text`: its exit status and stdout.
   ProcessResult check_calibration(const std::string& text) {
@@ -97,7 +96,8 @@ TEST_F(BadInput, CheckConfigSaysInvalidForWhatRunWouldRefuse) {
   EXPECT_NE(r.out.find("camera.width × camera.height is 640×480 but the calibration "),
             std::string::npos)
       << r.out;
-  const ProcessResult run = run_ostd({"run", "--config", (dir_ / "ostd.toml").string(), "--frames", "1"});
+  const ProcessResult run =
+      run_ostd({"run", "--config", (dir_ / "ostd.toml").string(), "--frames", "1"});
   EXPECT_EQ(run.status, 1);
   EXPECT_NE(run.err.find("camera.width × camera.height is 640×480 but the calibration "),
             std::string::npos)
@@ -131,9 +131,9 @@ TEST_F(BadInput, CheckConfigRefusesALayoutTheSimulatedCameraCannotShow) {
   }
   board = replaced(board, "rotation_deg = [0.0, 0.0, 90.0]", "rotation_deg = [0.0, 0.0, 45.0]");
   write("board.toml", board);
-  const fs::path cfg = write("ostd.toml", "calibration = \"" +
-                                              (dir_ / "calibration/current.yaml").string() +
-                                              "\"\ncase = \"board.toml\"\n");
+  const fs::path cfg =
+      write("ostd.toml", "calibration = \"" + (dir_ / "calibration/current.yaml").string() +
+                             "\"\ncase = \"board.toml\"\n");
   const ProcessResult r = run_ostd({"check-config", cfg.string()});
   EXPECT_EQ(r.status, 1) << r.out << r.err;
   EXPECT_NE(r.out.find(cfg.string() + ":2: case: "), std::string::npos) << r.out;
@@ -154,9 +154,9 @@ TEST_F(BadInput, AFifoOrDevZeroAsTheConfigOrTheCaseIsRefusedAtOnce) {
   EXPECT_NE(r.err.find("not a regular file (a FIFO)"), std::string::npos) << r.err;
 
   write("calibration/current.yaml", paper_);
-  const fs::path cfg = write("case-fifo.toml", "calibration = \"" +
-                                                   (dir_ / "calibration/current.yaml").string() +
-                                                   "\"\ncase = \"fifo.toml\"\n");
+  const fs::path cfg =
+      write("case-fifo.toml", "calibration = \"" + (dir_ / "calibration/current.yaml").string() +
+                                  "\"\ncase = \"fifo.toml\"\n");
   r = run_ostd({"check-config", cfg.string()}, 30);
   EXPECT_EQ(r.status, 1);
   EXPECT_EQ(r.out, (dir_ / "fifo.toml").string() +
@@ -190,7 +190,8 @@ TEST_F(BadInput, AnEmptyInputIsRefusedNotReplacedByTheConfigsSource) {
   write("calibration/current.yaml", paper_);
   const fs::path cfg = config("calibration/current.yaml");
   for (const char* command : {"run", "track"}) {
-    const ProcessResult r = run_ostd({command, "--config", cfg.string(), "--input", "", "--frames", "1"});
+    const ProcessResult r =
+        run_ostd({command, "--config", cfg.string(), "--input", "", "--frames", "1"});
     EXPECT_EQ(r.status, 1) << command << ": " << r.err;
     EXPECT_NE(r.err.find("--input: expected sim:, v4l2:/dev/videoN, images:DIR or video:FILE, got "
                          "\"\" (unknown scheme)"),
@@ -202,12 +203,11 @@ TEST_F(BadInput, AnEmptyInputIsRefusedNotReplacedByTheConfigsSource) {
 TEST_F(BadInput, APoseBehindTheCameraOrDamagedIsRefusedNotRenderedEmpty) {
   write("calibration/current.yaml", paper_);
   const fs::path cfg = config("calibration/current.yaml");
-  const std::string behind =
-      "{\"T_cam_marker\": [1,0,0,0, 0,1,0,0, 0,0,1,-400, 0,0,0,1]}";
+  const std::string behind = "{\"T_cam_marker\": [1,0,0,0, 0,1,0,0, 0,0,1,-400, 0,0,0,1]}";
   const fs::path pose = write("behind.json", behind);
   const fs::path png = dir_ / "out.png";
-  ProcessResult r = run_ostd({"render", "--config", cfg.string(), "--pose", pose.string(), "--out",
-                              png.string()});
+  ProcessResult r = run_ostd(
+      {"render", "--config", cfg.string(), "--pose", pose.string(), "--out", png.string()});
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find(pose.string() + ": T_cam_marker puts the marker at z = -400 mm, not in "
                                        "front of the camera"),
@@ -215,7 +215,8 @@ TEST_F(BadInput, APoseBehindTheCameraOrDamagedIsRefusedNotRenderedEmpty) {
       << r.err;
   EXPECT_FALSE(fs::exists(png));
   const fs::path twice = write("twice.json", "{\"T_cam_marker\": [], \"T_cam_marker\": []}");
-  r = run_ostd({"render", "--config", cfg.string(), "--pose", twice.string(), "--out", png.string()});
+  r = run_ostd(
+      {"render", "--config", cfg.string(), "--pose", twice.string(), "--out", png.string()});
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find("key \"T_cam_marker\" written twice"), std::string::npos) << r.err;
   r = run_ostd({"render", "--config", cfg.string(), "--pose", "/dev/zero", "--out", png.string()});

@@ -159,7 +159,6 @@ TEST_F(HotReload, ANewCalibrationIsTakenAndABadOneRefusedWhileTheDaemonKeepsRunn
   EXPECT_NE(ostd.err().find("ostd: stopped after"), std::string::npos) << ostd.err();
 }
 
-
 // What can be pushed at a running daemon besides a calibration: a file nested 40 000
 // levels deep (it crashed the daemon), a key written twice, a FIFO renamed into place (a
 // read would block the frame loop), and the whole calibration folder renamed away and
@@ -175,8 +174,9 @@ TEST_F(HotReload, WhateverIsPushedTheDaemonKeepsRunningAndFollowsThePath) {
 
   replace_atomically(calibration_, "%YAML:1.0\n---\nx: " + std::string(40000, '[') +
                                        std::string(40000, ']') + "\n");
-  at = ostd.wait_for_stderr(refused + "line 3: nested more than 16 levels deep[^\n]*; keeping "
-                                      "the previous one\n",
+  at = ostd.wait_for_stderr(refused +
+                                "line 3: nested more than 16 levels deep[^\n]*; keeping "
+                                "the previous one\n",
                             kTimeoutS, at);
   ASSERT_NE(at, std::string::npos) << ostd.err();
 

@@ -12,8 +12,8 @@ target_compile_definitions(ostd_fuzz_targets PRIVATE OSTD_SOURCE_DIR="${OSTD_SOU
 if(OSTD_FUZZ)
   add_custom_target(ostd_fuzzers)
   foreach(name ${OSTD_FUZZ_TARGET_NAMES})
+    # The binary's name says which target it runs (libfuzzer_main.cpp).
     add_executable(fuzz_${name} libfuzzer_main.cpp)
-    target_compile_definitions(fuzz_${name} PRIVATE OSTD_FUZZ_TARGET="${name}")
     target_link_libraries(fuzz_${name} PRIVATE ostd_fuzz_targets)
     target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
     add_dependencies(ostd_fuzzers fuzz_${name})

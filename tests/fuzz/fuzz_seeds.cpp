@@ -30,7 +30,8 @@ std::string without_comments(const std::string& text) {
   std::istringstream in(text);
   std::string out, line;
   while (std::getline(in, line)) {
-    if (line.find_first_not_of(' ') != std::string::npos && line[line.find_first_not_of(' ')] == '#')
+    if (line.find_first_not_of(' ') != std::string::npos &&
+        line[line.find_first_not_of(' ')] == '#')
       continue;
     out += line + "\n";
   }
@@ -70,11 +71,11 @@ std::string number(float v) {
 }
 
 std::string ply(const Triangles& t, const std::string& encoding) {
-  std::string out = "ply\nformat " + encoding + " 1.0\ncomment from nerve_canal.ply\nelement vertex " +
-                    std::to_string(t.vertices.size()) +
-                    "\nproperty float x\nproperty float y\nproperty float z\nelement face " +
-                    std::to_string(t.faces.size()) +
-                    "\nproperty list uchar int vertex_indices\nend_header\n";
+  std::string out =
+      "ply\nformat " + encoding + " 1.0\ncomment from nerve_canal.ply\nelement vertex " +
+      std::to_string(t.vertices.size()) +
+      "\nproperty float x\nproperty float y\nproperty float z\nelement face " +
+      std::to_string(t.faces.size()) + "\nproperty list uchar int vertex_indices\nend_header\n";
   const bool big = encoding == "binary_big_endian";
   const auto put = [&](const void* p, std::size_t n) {
     char b[4];
@@ -91,7 +92,8 @@ std::string ply(const Triangles& t, const std::string& encoding) {
   }
   for (const auto& f : t.faces) {
     if (encoding == "ascii") {
-      out += "3 " + std::to_string(f[0]) + " " + std::to_string(f[1]) + " " + std::to_string(f[2]) + "\n";
+      out += "3 " + std::to_string(f[0]) + " " + std::to_string(f[1]) + " " + std::to_string(f[2]) +
+             "\n";
     } else {
       out += '\3';
       for (const uint32_t i : f) {
@@ -132,7 +134,8 @@ std::string binary_stl(const Triangles& t) {
 
 std::string obj(const Triangles& t, bool with_normals) {
   std::string out = "# from nerve_canal.ply\nmtllib canal.mtl\no canal\n";
-  for (const auto& v : t.vertices) out += "v " + number(v[0]) + " " + number(v[1]) + " " + number(v[2]) + "\n";
+  for (const auto& v : t.vertices)
+    out += "v " + number(v[0]) + " " + number(v[1]) + " " + number(v[2]) + "\n";
   if (with_normals) out += "vn 0 0 1\nvt 0.5 0.5\n";
   for (const auto& f : t.faces) {
     out += "f";
@@ -202,9 +205,10 @@ std::vector<std::string> seeds(std::string_view target) {
                 T + ",\"T_cam_marker_truth\":" + T + "}\n"};
   }
   if (target == "spaam") {
-    return {"x_mm,y_mm,z_mm,u_px,v_px\n112.4,-8.1,402.7,215.0,120.0\n-20.5,30.25,380,101.5,77\n"
-            "0,0,450,215,120\n55.5,-60,350.125,300.75,20.5\n",
-            "# from the live flow\r\nu_px, v_px, x_mm, y_mm, z_mm\r\n\r\n10, 20, 1, 2, 300\r\n"};
+    return {
+        "x_mm,y_mm,z_mm,u_px,v_px\n112.4,-8.1,402.7,215.0,120.0\n-20.5,30.25,380,101.5,77\n"
+        "0,0,450,215,120\n55.5,-60,350.125,300.75,20.5\n",
+        "# from the live flow\r\nu_px, v_px, x_mm, y_mm, z_mm\r\n\r\n10, 20, 1, 2, 300\r\n"};
   }
   if (target == "image") return pictures();
   return {};

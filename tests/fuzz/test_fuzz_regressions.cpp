@@ -4,6 +4,7 @@
 // hung, went over budget or broke a rule). Each must be taken, or refused with an
 // ostd::Error naming the file; a crash ends this test, and anything else fails it.
 #include <filesystem>
+#include <ostream>
 #include <fstream>
 #include <random>
 #include <set>
@@ -56,6 +57,15 @@ std::vector<std::string> mutations(const std::string& seed) {
 
 class FuzzTarget : public ::testing::TestWithParam<Target> {};
 
+}  // namespace
+
+// A target by its name in test output.
+void PrintTo(const Target& target, std::ostream* os) {
+  *os << target.name;
+}
+
+namespace {
+
 TEST_P(FuzzTarget, TakesEverySeed) {
   const std::vector<std::string> all = seeds(GetParam().name);
   ASSERT_GE(all.size(), 2u) << "a target needs seeds of more than one kind of file";
@@ -87,7 +97,8 @@ TEST_P(FuzzTarget, EveryInputMakeFuzzFoundStaysFixed) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(EveryReader, FuzzTarget, ::testing::ValuesIn(targets().begin(), targets().end()),
+INSTANTIATE_TEST_SUITE_P(EveryReader, FuzzTarget,
+                         ::testing::ValuesIn(targets().begin(), targets().end()),
                          [](const ::testing::TestParamInfo<Target>& info) {
                            return std::string(info.param.name);
                          });

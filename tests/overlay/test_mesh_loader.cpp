@@ -166,7 +166,6 @@ TEST_F(MeshFiles, EmptyFileIsAnErrorNamingIt) {
   EXPECT_NE(message.find(file.string()), std::string::npos) << message;
 }
 
-
 // ---- input hardening: every kind of damaged mesh that crashed, hung or slipped through ---
 
 // A binary little-endian PLY of `vertices` (x y z floats) and faces, each a uchar count
@@ -216,8 +215,8 @@ TEST_F(MeshFiles, AFaceIndexOutOfRangeIsRefused) {
             std::string::npos);
   const fs::path ascii =
       write("ascii.ply", ascii_ply("0 0 0\n1 0 0\n0 1 0\n", 3, "3 0 1 2\n3 0 1 7\n", 2));
-  EXPECT_EQ(error_for(ascii), "mesh " + ascii.string() +
-                                  ":14: face 1 has vertex index 7, not one of the 3 vertices");
+  EXPECT_EQ(error_for(ascii),
+            "mesh " + ascii.string() + ":14: face 1 has vertex index 7, not one of the 3 vertices");
 }
 
 TEST_F(MeshFiles, AFaceOfFewerThanThreeIndicesIsRefused) {
@@ -236,9 +235,10 @@ TEST_F(MeshFiles, AListCountThatDoesNotFitTheFileIsRefused) {
   std::string four = binary_ply(kTriangle, {{0, 1, 2}});
   four[four.size() - 13] = 4;
   EXPECT_NE(error_for(write("four.ply", four)).find("cut short"), std::string::npos);
-  std::string wide = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
-                     "property float y\nproperty float z\nelement face 1\n"
-                     "property list uint int vertex_indices\nend_header\n";
+  std::string wide =
+      "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+      "property float y\nproperty float z\nelement face 1\n"
+      "property list uint int vertex_indices\nend_header\n";
   for (const auto& v : kTriangle) wide.append(reinterpret_cast<const char*>(v.data()), 12);
   const uint32_t huge = 0xfffffff0u;
   wide.append(reinterpret_cast<const char*>(&huge), 4);
@@ -248,9 +248,10 @@ TEST_F(MeshFiles, AListCountThatDoesNotFitTheFileIsRefused) {
 // A 200-byte PLY declaring 10^8 vertices took 91 s and 6 GB before failing.
 TEST_F(MeshFiles, CountsAreCheckedAgainstTheFileSizeBeforeAnythingIsRead) {
   const fs::path ascii = write("huge.ply", ascii_ply("0 0 0\n", 100000000, "3 0 0 0\n", 1));
-  EXPECT_EQ(error_for(ascii), "mesh " + ascii.string() +
-                                  ":3: PLY element \"vertex\" declares 100000000 records, more "
-                                  "than the 14 bytes after the header can hold (cut short, or a wrong count)");
+  EXPECT_EQ(error_for(ascii),
+            "mesh " + ascii.string() +
+                ":3: PLY element \"vertex\" declares 100000000 records, more "
+                "than the 14 bytes after the header can hold (cut short, or a wrong count)");
   std::string binary = binary_ply(kTriangle, {{0, 1, 2}});
   binary.replace(binary.find("vertex 3"), 8, "vertex 100000000");
   EXPECT_NE(error_for(write("huge_binary.ply", binary)).find("declares 100000000 records"),
@@ -259,9 +260,10 @@ TEST_F(MeshFiles, CountsAreCheckedAgainstTheFileSizeBeforeAnythingIsRead) {
 
 TEST_F(MeshFiles, NanInfiniteAndAbsurdCoordinatesAreRefusedInEveryFormat) {
   const float nan = std::numeric_limits<float>::quiet_NaN();
-  EXPECT_EQ(error_for(write("nan.ply", binary_ply({{0, 0, 0}, {nan, 0, 0}, {0, 1, 0}}, {{0, 1, 2}}))),
-            "mesh " + (dir_ / "nan.ply").string() +
-                ": vertex 1 has a vertex coordinate of nan (coordinates must be finite)");
+  EXPECT_EQ(
+      error_for(write("nan.ply", binary_ply({{0, 0, 0}, {nan, 0, 0}, {0, 1, 0}}, {{0, 1, 2}}))),
+      "mesh " + (dir_ / "nan.ply").string() +
+          ": vertex 1 has a vertex coordinate of nan (coordinates must be finite)");
   EXPECT_NE(error_for(write("inf.ply", ascii_ply("0 0 0\n1 0 inf\n0 1 0\n", 3, "3 0 1 2\n", 1)))
                 .find(":11: vertex 1 has a vertex coordinate of inf"),
             std::string::npos);
@@ -315,8 +317,9 @@ TEST_F(MeshFiles, StlFilesLoadAndDamagedOnesAreRefused) {
 }
 
 TEST_F(MeshFiles, ObjFilesLoadAndDamagedOnesAreRefused) {
-  const std::string good = "# a quad\nmtllib materials.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
-                           "vn 0 0 1\nvt 0 0\nf 1/1/1 2/1/1 3/1/1 -1/1/1\n";
+  const std::string good =
+      "# a quad\nmtllib materials.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
+      "vn 0 0 1\nvt 0 0\nf 1/1/1 2/1/1 3/1/1 -1/1/1\n";
   EXPECT_EQ(load_mesh(write("good.obj", good)).indices.size(), 6u);
   const fs::path far = write("far.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n");
   EXPECT_EQ(error_for(far),
@@ -360,9 +363,9 @@ TEST_F(MeshFiles, OnlyRegularFilesOfAKnownFormatWithinTheCapAreRead) {
   EXPECT_EQ(error_for("/dev/zero"),
             "mesh /dev/zero: not a mesh format ostd reads (expected a .ply, .stl or .obj file)");
   const fs::path other = write("jaw.3ds", "whatever");
-  EXPECT_EQ(error_for(other),
-            "mesh " + other.string() + ": not a mesh format ostd reads (expected a .ply, .stl or "
-                                       ".obj file)");
+  EXPECT_EQ(error_for(other), "mesh " + other.string() +
+                                  ": not a mesh format ostd reads (expected a .ply, .stl or "
+                                  ".obj file)");
   EXPECT_EQ(load_mesh(write("UPPER.PLY", binary_ply(kTriangle, {{0, 1, 2}}))).indices.size(), 3u);
 }
 
@@ -370,16 +373,19 @@ TEST_F(MeshFiles, OnlyRegularFilesOfAKnownFormatWithinTheCapAreRead) {
 // fuzz): such a character inside a line is refused, so both read the same values.
 TEST_F(MeshFiles, AControlCharacterInsideALineIsRefused) {
   const fs::path ply = write("ff.ply", ascii_ply("0 0 0\n1 0\f0\n0 1 0\n", 3, "3 0 1 2\n", 1));
-  EXPECT_EQ(error_for(ply), "mesh " + ply.string() + ":11: a control character (0x0C) inside a line");
+  EXPECT_EQ(error_for(ply),
+            "mesh " + ply.string() + ":11: a control character (0x0C) inside a line");
   const fs::path stl = write("cr.stl", "solid t\nfacet normal 0\r\r 0 1\nendsolid t\n");
-  EXPECT_EQ(error_for(stl), "mesh " + stl.string() + ":2: a control character (0x0D) inside a line");
+  EXPECT_EQ(error_for(stl),
+            "mesh " + stl.string() + ":2: a control character (0x0D) inside a line");
   // Two signs are no number, though from_chars without the '+' would read one.
   EXPECT_NE(error_for(write("signs.obj", "v 0 0 0\nv 1 +-2 0\nv 0 1 0\nf 1 2 3\n"))
                 .find(":2: \"+-2\" is not a number"),
             std::string::npos);
   // CRLF line ends are line ends, not characters inside a line.
-  EXPECT_EQ(load_mesh(write("crlf.obj", "v 0 0 0\r\nv 1 0 0\r\nv 0 1 0\r\nf 1 2 3\r\n")).indices.size(),
-            3u);
+  EXPECT_EQ(
+      load_mesh(write("crlf.obj", "v 0 0 0\r\nv 1 0 0\r\nv 0 1 0\r\nf 1 2 3\r\n")).indices.size(),
+      3u);
 }
 
 }  // namespace
