@@ -14,7 +14,7 @@ OSTD      := $(BUILD)/bin/ostd
 # Why each library is there is written in the README ("Dependencies").
 DEPS := build-essential cmake ninja-build pkg-config \
         libeigen3-dev libopencv-dev libopencv-contrib-dev \
-        libtomlplusplus-dev nlohmann-json3-dev libcli11-dev libassimp-dev libapriltag-dev \
+        libtomlplusplus-dev nlohmann-json3-dev libcli11-dev libassimp-dev libapriltag-dev libjpeg-dev \
         libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri \
         libgtest-dev libgmock-dev libbenchmark-dev \
         clang-format clang-tidy cppcheck opencv-doc

@@ -247,7 +247,14 @@ class Scanner {
     if (pos == line.size() || line[pos] == '#') return;
     if (pos == 0 && line[0] == '%') return;  // a directive: %YAML:1.0
     if (pos == 0 && (line.substr(0, 3) == "---" || line.substr(0, 3) == "...")) {
-      blocks_.clear();  // a document starts or ends
+      // A document starts or ends. OpenCV reads on after "---" on the same line, so
+      // "---a: 1" would put the top level at column 3 (see below; found by make fuzz).
+      const std::size_t rest = skip_spaces(line, 3);
+      if (rest < line.size() && line[rest] != '#') {
+        fail("text after " + std::string(line.substr(0, 3)) +
+             " on its line; a document's content starts on the next line");
+      }
+      blocks_.clear();
       last_key_.clear();
       return;
     }

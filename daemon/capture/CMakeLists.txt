@@ -7,4 +7,6 @@ add_library(ostd_capture STATIC
   sim_scene.cpp
   sim_source.cpp
 )
-target_link_libraries(ostd_capture PUBLIC ostd_common ostd_opencv Eigen3::Eigen)
+target_link_libraries(ostd_capture PUBLIC ostd_common ostd_opencv Eigen3::Eigen
+  # JPEG frames of images: are decoded by libjpeg itself, so that corrupt data is an error.
+  PRIVATE JPEG::JPEG)

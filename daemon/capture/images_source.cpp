@@ -1,9 +1,12 @@
 #include <algorithm>
 #include <cctype>
+#include <csetjmp>
 #include <cstdint>
+#include <cstdio>
 #include <system_error>
 #include <vector>
 
+#include <jpeglib.h>
 #include <opencv2/imgcodecs.hpp>
 
 #include "daemon/capture/file_sources.hpp"
@@ -102,6 +105,57 @@ ImageSize walk_jpeg(const unsigned char* d, std::size_t n, const std::string& wh
   return size;
 }
 
+// libjpeg's errors end the decode through a longjmp back to decode_jpeg (its error
+// manager must not return), and its warnings are errors too: libjpeg calls corrupt
+// entropy data ("bad Huffman code", "premature end of data segment") a warning and
+// decodes a damaged picture as if it were a frame, which is what OpenCV's imdecode does.
+struct JpegErrors {
+  jpeg_error_mgr manager;
+  std::jmp_buf jump;
+  char message[JMSG_LENGTH_MAX];
+};
+
+extern "C" void on_jpeg_error(j_common_ptr info) {
+  auto* errors = reinterpret_cast<JpegErrors*>(info->err);
+  (*info->err->format_message)(info, errors->message);
+  std::longjmp(errors->jump, 1);
+}
+
+extern "C" void on_jpeg_message(j_common_ptr info, int level) {
+  if (level < 0) on_jpeg_error(info);  // a warning: the data is corrupt
+}
+
+// Grey, as OpenCV's IMREAD_GRAYSCALE decodes a JPEG (libjpeg's own YCbCr → Y). No object
+// with a destructor is made between setjmp and the calls that may longjmp.
+cv::Mat decode_jpeg(const unsigned char* d, std::size_t n, const ImageSize& size,
+                    const std::string& where) {
+  cv::Mat gray(static_cast<int>(size.height), static_cast<int>(size.width), CV_8UC1);
+  jpeg_decompress_struct info{};
+  JpegErrors errors{};
+  info.err = jpeg_std_error(&errors.manager);
+  errors.manager.error_exit = on_jpeg_error;
+  errors.manager.emit_message = on_jpeg_message;
+  if (setjmp(errors.jump) != 0) {
+    jpeg_destroy_decompress(&info);
+    throw Error(where + ": cannot decode: " + errors.message);
+  }
+  jpeg_create_decompress(&info);
+  jpeg_mem_src(&info, d, static_cast<unsigned long>(n));
+  jpeg_read_header(&info, TRUE);
+  info.out_color_space = JCS_GRAYSCALE;
+  jpeg_start_decompress(&info);
+  const bool fits = info.output_width == size.width && info.output_height == size.height &&
+                    info.output_components == 1;
+  while (fits && info.output_scanline < info.output_height) {
+    JSAMPROW row = gray.ptr(static_cast<int>(info.output_scanline));
+    jpeg_read_scanlines(&info, &row, 1);
+  }
+  if (fits) jpeg_finish_decompress(&info);
+  jpeg_destroy_decompress(&info);
+  if (!fits) throw Error(where + ": JPEG frame header and image data disagree (damaged file)");
+  return gray;
+}
+
 bool has_image_extension(const fs::path& p) {
   std::string ext = p.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(),
@@ -125,14 +179,15 @@ cv::Mat decode_grey_image(std::string_view bytes, const std::string& where) {
   const auto* d = reinterpret_cast<const unsigned char*>(bytes.data());
   const std::size_t n = bytes.size();
   static constexpr unsigned char kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
-  ImageSize size;
-  if (n >= 8 && std::equal(kPng, kPng + 8, d)) {
-    size = walk_png(d, n, where);
-  } else if (n >= 3 && d[0] == 0xff && d[1] == 0xd8 && d[2] == 0xff) {
-    size = walk_jpeg(d, n, where);
-  } else {
+  if (n >= 3 && d[0] == 0xff && d[1] == 0xd8 && d[2] == 0xff) {
+    return decode_jpeg(d, n, walk_jpeg(d, n, where), where);
+  }
+  if (n < 8 || !std::equal(kPng, kPng + 8, d)) {
     throw Error(where + ": not a PNG or JPEG image (its first bytes are neither's)");
   }
+  const ImageSize size = walk_png(d, n, where);
+  // libpng fails on damaged data by itself (CRC and zlib errors), so OpenCV's decoder,
+  // which gives up on its errors, is enough for PNG.
   cv::Mat gray;
   try {
     const cv::Mat buffer(1, static_cast<int>(n), CV_8UC1, const_cast<unsigned char*>(d));

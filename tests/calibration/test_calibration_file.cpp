@@ -553,6 +553,8 @@ TEST_F(CalibrationFile, AnIndentedTopLevelAndAnEmptyKeyAreRefused) {
             bad +
                 ":2: the top level is indented by 1 spaces; it must start at the beginning of "
                 "the line");
+  EXPECT_EQ(error_for("%YAML:1.\n---A:1\n--\n-"),
+            bad + ":2: text after --- on its line; a document's content starts on the next line");
   EXPECT_EQ(error_for(replace(paper_text, "   dt: d\n", "   : d\n")),
             bad + ":20: a key with no name before its ':'");
 }
