@@ -612,8 +612,15 @@ void check_stl(std::string_view bytes, const Reporter& r) {
 
 // ---- OBJ ------------------------------------------------------------------------------
 
+// Assimp's OBJ reader takes a line's meaning from its first character, not its first
+// word: "f1 9" is a face with index 9, a line beginning with a space is skipped, a "v" of
+// 5 numbers adds no vertex (shifting every index after it), and a cstype section hides
+// its lines (found by make fuzz). So the statements are refused unless they read alike
+// both ways: each at the line's beginning, its keyword a whole word, a vertex of 3, 4 or
+// 6 numbers, no free-form geometry.
 void check_obj(std::string_view bytes, const Reporter& r) {
   uint64_t v = 0, vt = 0, vn = 0, faces = 0;
+  if (bytes.substr(0, 3) == "\xEF\xBB\xBF") bytes.remove_prefix(3);  // a BOM, as Assimp skips it
   Lines lines(bytes, r);
   std::string_view line;
   // One index of a face, line or point: 1-based, or negative counting back from the last
@@ -630,37 +637,75 @@ void check_obj(std::string_view bytes, const Reporter& r) {
              n);
     }
   };
+  const auto numbers = [&](const std::vector<std::string_view>& w, std::size_t n) {
+    std::vector<double> out;
+    for (std::size_t i = 1; i < w.size(); ++i) {
+      const std::optional<double> x = to_double(w[i]);
+      if (!x) r.fail(shown(w[i]) + " is not a number", n);
+      if (!std::isfinite(*x)) r.fail(std::string(w[0]) + " values must be finite", n);
+      out.push_back(*x);
+    }
+    return out;
+  };
   while (lines.next(line)) {
     const std::size_t n = lines.number();
-    std::string_view body = line;
-    while (!body.empty() && is_blank(body.back())) body.remove_suffix(1);
     // Assimp joins a line ending in a backslash with the next; checking lines as they
     // are would then not be checking what Assimp reads.
-    if (!body.empty() && body.back() == '\\')
+    std::string_view body = line;
+    while (!body.empty() && is_blank(body.back())) body.remove_suffix(1);
+    if (!body.empty() && body.back() == '\\') {
       r.fail("a line continued with \\ is not supported", n);
-    const std::vector<std::string_view> w = words(line);
-    if (w.empty() || w[0].front() == '#') continue;
+    }
+    if (body.empty() || body.front() == '#') continue;
+    if (is_blank(body.front())) {
+      r.fail("a statement not at the beginning of its line (Assimp skips such lines)", n);
+    }
+    const std::size_t comment = body.find('#');
+    if (comment != std::string_view::npos &&
+        (body.front() == 'f' || body.front() == 'l' || body.front() == 'p')) {
+      r.fail("a comment after a face, line or point (Assimp 5.2 cannot read it)", n);
+    }
+    body = body.substr(0, comment);  // a comment ends the statement
+    const std::vector<std::string_view> w = words(body);
     const std::string_view k = w[0];
-    if (k == "v" || k == "vn" || k == "vt") {
-      const std::size_t min = k == "vt" ? 1 : 3, max = k == "v" ? 7 : 3;
-      if (w.size() - 1 < min || w.size() - 1 > max) {
-        r.fail(std::string(k) + " takes " + std::to_string(min) +
-                   (min == max ? "" : " to " + std::to_string(max)) + " numbers",
+    const char first = k.front();
+    if (first == 'v') {
+      if (k == "v") {
+        const std::vector<double> x = numbers(w, n);
+        if (x.size() != 3 && x.size() != 4 && x.size() != 6) {
+          r.fail("v takes 3 numbers (x y z), 4 (x y z w) or 6 (x y z r g b), not " +
+                     std::to_string(x.size()),
+                 n);
+        }
+        const double weight = x.size() == 4 ? x[3] : 1.0;
+        if (weight == 0.0) r.fail("a vertex of weight w = 0", n);
+        for (int c = 0; c < 3; ++c) {
+          if (!coordinate_ok(x[static_cast<std::size_t>(c)] / weight)) {
+            r.fail(coordinate_problem(x[static_cast<std::size_t>(c)] / weight), n);
+          }
+        }
+        ++v;
+      } else if (k == "vt") {
+        const std::size_t count = numbers(w, n).size();
+        if (count != 2 && count != 3) r.fail("vt takes 2 or 3 numbers", n);
+        ++vt;
+      } else if (k == "vn") {
+        if (numbers(w, n).size() != 3) r.fail("vn takes 3 numbers", n);
+        ++vn;
+      } else if (k != "vp") {
+        r.fail("unknown statement " + shown(k) + " (Assimp would read it as v, vt or vn)", n);
+      }
+    } else if (first == 'f' || first == 'l' || first == 'p') {
+      if (k.size() != 1) {
+        r.fail("unknown statement " + shown(k) + " (Assimp would read it as " +
+                   std::string(1, first) + ")",
                n);
       }
-      for (std::size_t i = 1; i < w.size(); ++i) {
-        const std::optional<double> x = to_double(w[i]);
-        if (!x) r.fail(shown(w[i]) + " is not a number", n);
-        if (k == "v" && i <= 3 && !coordinate_ok(*x)) r.fail(coordinate_problem(*x), n);
-        if (!std::isfinite(*x)) r.fail(std::string(k) + " values must be finite", n);
-      }
-      (k == "v" ? v : k == "vt" ? vt : vn) += 1;
-    } else if (k == "f" || k == "l" || k == "p") {
-      const std::size_t min = k == "f" ? 3 : k == "l" ? 2 : 1;
+      const std::size_t min = first == 'f' ? 3 : first == 'l' ? 2 : 1;
       if (w.size() - 1 < min) {
-        r.fail(std::string(k == "f"   ? "a face"
-                           : k == "l" ? "a line"
-                                      : "a point") +
+        r.fail(std::string(first == 'f'   ? "a face"
+                           : first == 'l' ? "a line"
+                                          : "a point") +
                    " with " + std::to_string(w.size() - 1) + " vertices (at least " +
                    std::to_string(min) + ")",
                n);
@@ -674,16 +719,21 @@ void check_obj(std::string_view bytes, const Reporter& r) {
         const std::size_t s2 = ref.find('/', s1 + 1);
         const std::string_view t =
             ref.substr(s1 + 1, s2 == std::string_view::npos ? s2 : s2 - s1 - 1);
-        if (!t.empty()) check_index(t, vt, "texture coordinate", n);
+        // With normals but no texture coordinates Assimp reads v/x as v//x.
+        if (!t.empty()) check_index(t, vt == 0 && vn > 0 ? 0 : vt, "texture coordinate", n);
         if (s2 != std::string_view::npos) {
           const std::string_view nn = ref.substr(s2 + 1);
-          if (nn.find('/') != std::string_view::npos)
+          if (nn.find('/') != std::string_view::npos) {
             r.fail(shown(ref) + " is not a vertex reference", n);
+          }
           check_index(nn, vn, "normal", n);
         }
       }
-      if (k == "f") ++faces;
+      if (first == 'f') ++faces;
+    } else if (first == 'c' && k == "cstype") {
+      r.fail("free-form geometry (cstype) is not read", n);
     }
+    // Other statements (o, g, s, usemtl, mtllib, ...) carry no geometry.
   }
   if (faces == 0) r.fail("has no triangles (the OBJ file has no f line)");
 }

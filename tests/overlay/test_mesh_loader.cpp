@@ -272,7 +272,7 @@ TEST_F(MeshFiles, NanInfiniteAndAbsurdCoordinatesAreRefusedInEveryFormat) {
                       "millimetres?)"),
             std::string::npos);
   EXPECT_NE(error_for(write("nan.obj", "v 0 0 0\nv 1 0 0\nv 0 nan 0\nf 1 2 3\n"))
-                .find(":3: a vertex coordinate of nan"),
+                .find(":3: v values must be finite"),
             std::string::npos);
   EXPECT_NE(error_for(write("nan.stl",
                             "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n"
@@ -341,6 +341,31 @@ TEST_F(MeshFiles, ObjFilesLoadAndDamagedOnesAreRefused) {
             std::string::npos);
   EXPECT_NE(error_for(write("nofaces.obj", "v 0 0 0\n")).find("has no triangles"),
             std::string::npos);
+}
+
+// Found by make fuzz: Assimp reads an OBJ statement by its line's first character, so
+// "f1 9" is a face of index 9 to it, an indented "v" no vertex, a "v" of 5 numbers adds
+// none. Statements that would read differently are refused.
+TEST_F(MeshFiles, ObjStatementsThatAssimpWouldReadDifferentlyAreRefused) {
+  const std::string triangle = "v 4 0 3\nv 3 1 4\nv 1 2 3\nf 1 2 3\n";
+  EXPECT_NE(error_for(write("f1.obj", triangle + "f1 9\n"))
+                .find(":5: unknown statement \"f1\" (Assimp would read it as f)"),
+            std::string::npos);
+  EXPECT_NE(error_for(write("indent.obj", "v 0 0 0\n v 1 0 0\nv 0 1 0\nf 1 2 3\n"))
+                .find(":2: a statement not at the beginning of its line"),
+            std::string::npos);
+  EXPECT_NE(error_for(write("five.obj", "v 0 0 0 1 1\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"))
+                .find(":1: v takes 3 numbers (x y z), 4 (x y z w) or 6 (x y z r g b), not 5"),
+            std::string::npos);
+  EXPECT_NE(error_for(write("cstype.obj", triangle + "cstype bspline\n")).find("cstype"),
+            std::string::npos);
+  EXPECT_NE(error_for(write("comment.obj", triangle + "f 1 2 3 # one\n"))
+                .find(":5: a comment after a face, line or point"),
+            std::string::npos);
+  // What reads alike stays readable: a comment after a vertex, a weight, colours.
+  EXPECT_EQ(load_mesh(write("ok.obj", "v 0 0 0 1 # origin\nv 2 0 0 2\nv 0 1 0 1 0 0\nf 1 2 3\n"))
+                .indices.size(),
+            3u);
 }
 
 // Assimp opens the material files an OBJ names from the working directory: a FIFO there
