@@ -17,12 +17,12 @@ inline constexpr int kMaxYamlDepth = 16;
 
 // Throws ostd::Error "WHERE:LINE: what is wrong" for: a collection nested deeper than
 // kMaxYamlDepth; a top level that does not start at column 0 (OpenCV drops what follows
-// at a smaller indent, or hangs), text after a "---" on its line; an empty key; a key written twice in one mapping
-// (naming both lines); an integer
-// outside the range of int, or written with a leading zero (octal to OpenCV); a tag other
-// than !!opencv-matrix (and the plain !!int, !!float, !!str, !!seq, !!map): OpenCV's
-// !!binary base64 reader is not one a calibration needs. Anything else it leaves to
-// OpenCV's parser, whose own errors the caller reports.
+// at a smaller indent, or hangs), or text after a "---" on its line; an empty key; a key
+// written twice in one mapping (naming both lines); an integer outside the range of int,
+// or written with a leading zero (octal to OpenCV); a tag other than !!opencv-matrix (and
+// the plain !!int, !!float, !!str, !!seq, !!map): OpenCV's !!binary base64 reader is not
+// one a calibration needs. Anything else it leaves to OpenCV's parser, whose own errors
+// the caller reports.
 void check_yaml_limits(const std::string& where, std::string_view text);
 
 }  // namespace ostd::calibration

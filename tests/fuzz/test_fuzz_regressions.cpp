@@ -4,8 +4,8 @@
 // hung, went over budget or broke a rule). Each must be taken, or refused with an
 // ostd::Error naming the file; a crash ends this test, and anything else fails it.
 #include <filesystem>
-#include <ostream>
 #include <fstream>
+#include <ostream>
 #include <random>
 #include <set>
 #include <sstream>
