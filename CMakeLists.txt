@@ -17,6 +17,20 @@ add_compile_options(-Wall -Wextra -Werror)
 
 # `ostd bench` and its baselines (AprilTag); the Debian package turns it off (debian/rules).
 option(OSTD_BENCH "Build the benchmarks and `ostd bench`" ON)
+# Sanitizer and fuzzing builds, each in a build folder of its own (make test-asan, make
+# fuzz; see the README's "Input hardening"). The fuzzing build needs clang (libFuzzer);
+# both instrument the project's code, not Debian's libraries, which stay as they ship.
+option(OSTD_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(OSTD_FUZZ "Build the libFuzzer targets of tests/fuzz (clang); implies OSTD_SANITIZE" OFF)
+if(OSTD_FUZZ OR OSTD_SANITIZE)
+  set(OSTD_SANITIZERS -fsanitize=address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
+  add_compile_options(${OSTD_SANITIZERS})
+  add_link_options(-fsanitize=address,undefined)
+  if(OSTD_FUZZ)
+    add_compile_options(-fsanitize=fuzzer-no-link)
+  endif()
+endif()
 
 # Every third-party dependency comes from Debian (see the README for why each one).
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
@@ -25,6 +39,7 @@ find_package(tomlplusplus REQUIRED)
 find_package(nlohmann_json 3.11 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(assimp REQUIRED)
+find_package(JPEG REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(EGL REQUIRED IMPORTED_TARGET egl)
 pkg_check_modules(GLESV2 REQUIRED IMPORTED_TARGET glesv2)

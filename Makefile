@@ -15,7 +15,7 @@ OSTD      := $(BUILD)/bin/ostd
 DEPS := build-essential cmake ninja-build pkg-config \
         libeigen3-dev libopencv-dev libopencv-contrib-dev \
         libtomlplusplus-dev nlohmann-json3-dev libcli11-dev libassimp-dev libapriltag-dev \
-        libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri libdrm-dev libgbm-dev \
+        libjpeg-dev libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri libdrm-dev libgbm-dev \
         libgdcm-dev libniftiio-dev libznz-dev zlib1g-dev python3-pydicom python3-numpy \
         python3-nibabel \
         libgtest-dev libgmock-dev libbenchmark-dev \
@@ -29,24 +29,43 @@ BACKPORTS := libgpiod-dev libgpiod3
 BACKPORTS_LIST := /etc/apt/sources.list.d/ostd-bookworm-backports.sources
 BACKPORTS_PIN  := /etc/apt/preferences.d/ostd-bookworm-backports
 
-.PHONY: all build deps deps-backports test run bench lint format clean deb vm-deps vm-test
+# `make fuzz` only: Debian's clang with libFuzzer and the sanitizer runtimes.
+FUZZ_DEPS := clang-14 libclang-rt-14-dev
+
+# Fuzzing and the sanitizer run (README "Input hardening"): each build in a folder of its own.
+FUZZ_BUILD   ?= build-fuzz
+FUZZ_SECONDS ?= 60
+FUZZ_RUNS    ?=
+FUZZ_TARGETS ?=
+ASAN_BUILD   ?= build-asan
+
+.PHONY: all build deps deps-backports deps-fuzz test test-asan fuzz run bench lint format \
+        clean deb vm-deps vm-test
 
 all: build
 
-# Installs only what is missing; quiet and quick when everything is there.
-deps: deps-backports
-	@missing=$$(for p in $(DEPS); do \
+# Installs only what is missing of the packages $(1), and of $(2) the ones not yet from
+# backports; quiet and quick when all are there.
+define install_missing
+	@missing=$$(for p in $(1); do \
 	    dpkg-query -W -f='$${db:Status-Status}\n' $$p 2>/dev/null | grep -qx installed || echo $$p; \
 	  done; \
-	  for p in $(BACKPORTS); do \
+	  for p in $(2); do \
 	    dpkg-query -W -f='$${Version}\n' $$p 2>/dev/null | grep -q 'bpo12' || echo $$p; \
 	  done); \
 	if [ -n "$$missing" ]; then \
-	  echo "make deps: installing $$missing"; \
+	  echo "make $@: installing $$missing"; \
 	  if [ "$$(id -u)" -ne 0 ]; then SUDO=sudo; else SUDO=; fi; \
 	  $$SUDO env DEBIAN_FRONTEND=noninteractive apt-get update -q && \
 	  $$SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $$missing; \
 	fi
+endef
+
+deps: deps-backports
+	$(call install_missing,$(DEPS),$(BACKPORTS))
+
+deps-fuzz:
+	$(call install_missing,$(FUZZ_DEPS),)
 
 # The device tests in a QEMU guest with Debian's 6.12 kernel (tests/vm/README.md): vivid,
 # gpio-sim, i2c-stub and virtio-gpu give the daemon real kernel interfaces. What it
@@ -85,6 +104,35 @@ test: deps
 	$(MAKE) --no-print-directory build
 	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS)
 
+# The tests of every reader of pushed files (ASAN_TESTS; `ASAN_TESTS=all` for the whole
+# suite) built with AddressSanitizer and UndefinedBehaviorSanitizer (GCC, the compiler of
+# the normal build) in $(ASAN_BUILD); a report fails the test that made it.
+ASAN_TESTS ?= test_common test_config test_calibration_file test_calibration_store \
+              test_capture test_mesh_loader test_fuzz_regressions
+ASAN_ENV := ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:detect_stack_use_after_return=1 \
+            UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+            LSAN_OPTIONS=suppressions=$(CURDIR)/tests/fuzz/lsan.supp
+test-asan: deps
+	@[ -f $(ASAN_BUILD)/build.ninja ] || cmake -S . -B $(ASAN_BUILD) -G Ninja \
+	  -DCMAKE_BUILD_TYPE=RelWithDebInfo -DOSTD_SANITIZE=ON
+ifeq ($(ASAN_TESTS),all)
+	cmake --build $(ASAN_BUILD) -j $(JOBS)
+	$(ASAN_ENV) ctest --test-dir $(ASAN_BUILD) --output-on-failure -j $(JOBS)
+else
+	cmake --build $(ASAN_BUILD) -j $(JOBS) --target $(ASAN_TESTS)
+	@for t in $(ASAN_TESTS); do echo "make test-asan: $$t"; \
+	  $(ASAN_ENV) $(ASAN_BUILD)/bin/$$t --gtest_brief=1 || exit 1; done
+endif
+
+# Each reader's libFuzzer target for FUZZ_SECONDS (and at most FUZZ_RUNS inputs), clang
+# with ASan and UBSan; prints executions, coverage and findings, exit 1 on a finding.
+fuzz: deps deps-fuzz
+	@[ -f $(FUZZ_BUILD)/build.ninja ] || cmake -S . -B $(FUZZ_BUILD) -G Ninja \
+	  -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang-14 \
+	  -DCMAKE_CXX_COMPILER=clang++-14 -DOSTD_FUZZ=ON
+	cmake --build $(FUZZ_BUILD) -j $(JOBS) --target ostd_fuzzers
+	tests/fuzz/run_fuzzers.sh $(FUZZ_BUILD) $(FUZZ_SECONDS) "$(FUZZ_RUNS)" $(FUZZ_TARGETS)
+
 # The daemon on the simulated headset with the offscreen display: prints its status
 # line every second and leaves the microdisplay picture in $(PNG).
 run: deps
@@ -122,4 +170,4 @@ format:
 	clang-format -i $$(git ls-files '*.cpp' '*.hpp')
 
 clean:
-	rm -rf $(BUILD)
+	rm -rf $(BUILD) $(ASAN_BUILD) $(FUZZ_BUILD)

@@ -31,6 +31,7 @@ add_library(ostd_overlay STATIC
   volume_renderer.cpp
   gl_program.cpp
   mesh_loader.cpp
+  mesh_check.cpp
   ${OSTD_OVERLAY_SHADERS_CPP})
 target_link_libraries(ostd_overlay
   PUBLIC Eigen3::Eigen ostd_opencv ostd_common

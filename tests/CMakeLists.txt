@@ -20,4 +20,5 @@ add_subdirectory(control)   # the control socket and ostdctl
 add_subdirectory(push)      # ostd push through a real sshd
 add_subdirectory(service)   # the unit's hardening; the daemon under a real systemd
 add_subdirectory(vm)        # run in the QEMU guest by `make vm-test`, not by ctest
+add_subdirectory(fuzz)      # the readers' fuzz targets: replayed here, fuzzed by `make fuzz`
 add_subdirectory(bench)     # `make bench`: figures, never pass/fail

@@ -1,3 +1,7 @@
+# Pose files on their own, so that the fuzz targets (tests/fuzz) need not build the app.
+add_library(ostd_pose_json STATIC pose_json.cpp)
+target_link_libraries(ostd_pose_json PUBLIC ostd_common nlohmann_json::nlohmann_json Eigen3::Eigen)
+
 add_library(ostd_app
   calibrate_camera_command.cpp
   calibrate_eye_command.cpp
@@ -9,7 +13,6 @@ add_library(ostd_app
   frame_loop.cpp
   latency_stats.cpp
   output_devices.cpp
-  pose_json.cpp
   push_commands.cpp
   render_command.cpp
   run_command.cpp
@@ -18,8 +21,8 @@ add_library(ostd_app
   soak_benchmark.cpp
   track_command.cpp)
 target_link_libraries(ostd_app
-  PUBLIC ostd_config ostd_calibration ostd_model ostd_capture ostd_tracking ostd_overlay
-         ostd_service ostd_control ostd_push ostd_exposure ostd_controls
+  PUBLIC ostd_pose_json ostd_config ostd_calibration ostd_model ostd_capture ostd_tracking
+         ostd_overlay ostd_service ostd_control ostd_push ostd_exposure ostd_controls
          ostd_common ostd_opencv nlohmann_json::nlohmann_json Eigen3::Eigen CLI11::CLI11)
 
 # `ostd bench` only with OSTD_BENCH: the package builds without it, so the daemon on the
