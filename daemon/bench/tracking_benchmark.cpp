@@ -357,27 +357,43 @@ std::vector<ClutterResult> run_clutter_benchmark(const TrackingBenchmarkOptions&
       ClutterResult r;
       r.camera = camera.name;
       std::vector<double> reacquisition, window, no_marker, baseline;
+      struct SplitSamples {
+        std::vector<double> search, refine, pose;
+      } reacquisition_split, window_split, no_marker_split;
       const auto period_us = static_cast<int64_t>(1e6 / o.fps);
       int64_t t_us = 0;
-      const auto timed = [&](const cv::Mat& gray, std::vector<double>* into) {
+      const auto timed = [&](const cv::Mat& gray, std::vector<double>* into, SplitSamples* split) {
         t_us += period_us;
         const auto t0 = Clock::now();
         const tracking::TrackResult result = tracker.track(gray, t_us);
         if (into != nullptr) into->push_back(us_since(t0));
+        if (split != nullptr) {
+          split->search.push_back(static_cast<double>(result.detect_us - result.refine_us));
+          split->refine.push_back(static_cast<double>(result.refine_us));
+          split->pose.push_back(static_cast<double>(result.pose_us));
+        }
         return result.detected && result.verified;
       };
-      cv::Mat gray;
+      cv::Mat gray, empty;
       for (int n = -1; n < frames; ++n) {  // frame −1 warms up, untimed
         const cv::Mat& background =
             backgrounds[static_cast<std::size_t>(n + 1) % backgrounds.size()];
         renderer.render(random_marker_pose(rng, renderer, PoseRange{}), background, imaging,
                         static_cast<uint64_t>(static_cast<int64_t>(n) + 1), gray);
         const bool timing = n >= 0;
-        // The marker gone for a few frames: the photograph alone.
-        for (int k = 0; k < 4; ++k) timed(background, timing ? &no_marker : nullptr);
-        const bool found = timed(gray, timing ? &reacquisition : nullptr);
+        // The marker gone for a few frames: the photograph alone, through the same blur
+        // and noise as the frames with the marker (the card far outside the view).
+        Eigen::Matrix4d away = Eigen::Matrix4d::Identity();
+        away(0, 3) = 1e5;
+        away(2, 3) = 400;
+        renderer.render(away, background, imaging, static_cast<uint64_t>(n + 1000003), empty);
+        for (int k = 0; k < 4; ++k)
+          timed(empty, timing ? &no_marker : nullptr, timing ? &no_marker_split : nullptr);
+        const bool found =
+            timed(gray, timing ? &reacquisition : nullptr, timing ? &reacquisition_split : nullptr);
         bool kept = found;
-        for (int k = 0; k < 3; ++k) kept = timed(gray, timing ? &window : nullptr) && kept;
+        for (int k = 0; k < 3; ++k)
+          kept = timed(gray, timing ? &window : nullptr, timing ? &window_split : nullptr) && kept;
         const Sample s = opencv.run(gray);
         if (!timing) continue;
         ++r.frames;
@@ -390,6 +406,13 @@ std::vector<ClutterResult> run_clutter_benchmark(const TrackingBenchmarkOptions&
       r.window = stage_stats(window);
       r.no_marker = stage_stats(no_marker);
       r.opencv = stage_stats(baseline);
+      for (auto [from, to] : {std::pair{&reacquisition_split, &r.reacquisition_split},
+                              std::pair{&window_split, &r.window_split},
+                              std::pair{&no_marker_split, &r.no_marker_split}}) {
+        to->search = stage_stats(from->search);
+        to->refine = stage_stats(from->refine);
+        to->pose = stage_stats(from->pose);
+      }
       rows.push_back(r);
     }
   } catch (...) {
@@ -416,6 +439,18 @@ void print_clutter_table(std::ostream& out, const std::vector<ClutterResult>& ro
         (ms(r.reacquisition) + " (" + std::to_string(r.reacquired) + ")").c_str(),
         (ms(r.window) + " (" + std::to_string(r.windowed) + ")").c_str(), ms(r.no_marker).c_str(),
         (ms(r.opencv) + " (" + std::to_string(r.opencv_found) + ")").c_str());
+    out << line;
+  }
+  out << "where it goes, p50 ms: search (ArUco's candidates and bits) / edge refinement / "
+         "pose and its check\n";
+  for (const ClutterResult& r : rows) {
+    const auto split = [](const ClutterResult::Split& s) {
+      return fixed(s.search.p50_us / 1000, 3) + " / " + fixed(s.refine.p50_us / 1000, 3) + " / " +
+             fixed(s.pose.p50_us / 1000, 3);
+    };
+    std::snprintf(line, sizeof line, "%-9s %-7s %-22s %-22s %-22s\n", r.camera.c_str(), "",
+                  split(r.reacquisition_split).c_str(), split(r.window_split).c_str(),
+                  split(r.no_marker_split).c_str());
     out << line;
   }
   out << "goals (issue 8): after a loss < 2 ms per 1280x720 frame, search window < 0.5 ms, "

@@ -53,6 +53,12 @@ struct ClutterResult {
   std::string camera;
   int frames = 0, reacquired = 0, windowed = 0, opencv_found = 0;
   StageStats reacquisition, window, no_marker, opencv;
+  // Where the time of each path goes (p50): ArUco's search, the edge refinement, and the
+  // pose with its check.
+  struct Split {
+    StageStats search, refine, pose;
+  };
+  Split reacquisition_split, window_split, no_marker_split;
 };
 std::vector<ClutterResult> run_clutter_benchmark(const TrackingBenchmarkOptions& options,
                                                  int frames);

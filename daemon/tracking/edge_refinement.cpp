@@ -9,20 +9,25 @@
 namespace ostd::tracking {
 namespace {
 
-// Profiles: samples every kProfileStepPx across the edge, at most kMaxProfiles per edge,
-// and a profile whose two sides differ by less than kMinContrast grey levels is not an
-// edge of the marker.
+// Profiles: samples every kProfileStepPx across the edge, at most kMaxSamples of them
+// (a large marker's profile is long: its samples are spaced out to that many), at most
+// kMaxProfiles per edge; a profile whose two sides differ by less than kMinContrast grey
+// levels is not an edge of the marker.
 constexpr double kProfileStepPx = 0.5;
+constexpr int kMaxSamples = 33;
 constexpr int kMaxProfiles = 64;
 constexpr double kMinContrast = 12.0;
 constexpr std::size_t kMinPointsPerEdge = 4;
-// Passes until the corners move less than kConvergedPx: the first centres the profiles on
-// the coarse corners' lines (up to a few pixels off after reduced-image detection), the
-// next on the refined ones. Where a profile starts and ends depends on the corners, so a
-// small marker needs a pass or two more before its corners no longer depend on where the
-// detector put them.
+// Passes until the corners move less than kCoarseConvergedPx: the first centres the
+// profiles on the coarse corners' lines (up to a few pixels off after reduced-image
+// detection), the next on the refined ones. Where a profile starts and ends depends on the
+// corners, so a small marker needs a pass or two more before its corners no longer depend
+// on where the detector put them. These passes take kCoarseProfiles per edge; one last
+// pass with all of them then measures the edges the pose is solved from and checked
+// against.
 constexpr int kMaxEdgePasses = 5;
-constexpr double kConvergedPx = 0.01;
+constexpr int kCoarseProfiles = 16;
+constexpr double kCoarseConvergedPx = 0.05;
 
 // Bilinear grey level at (x, y); the caller keeps (x, y) at least one pixel inside.
 float bilinear(const cv::Mat& gray, double x, double y) {
@@ -134,7 +139,7 @@ EdgeRefiner::EdgeRefiner(const PixelLens& lens, int marker_cells, double coarse_
 // they do not reach the marker's inner bits). With a distorting lens the points are
 // moved to ideal pixels, where the edges are straight.
 bool EdgeRefiner::measure_pass(const cv::Mat& gray, const std::array<cv::Point2d, 4>& c,
-                               double& cell, EdgeMeasurement& out) {
+                               int max_profiles, double& cell, EdgeMeasurement& out) {
   out.clear();
   for (std::size_t e = 0; e < 4; ++e) {
     const cv::Point2d a = c[e];
@@ -155,8 +160,9 @@ bool EdgeRefiner::measure_pass(const cv::Mat& gray, const std::array<cv::Point2d
     const double margin = std::max(cell, h);
     const double usable = length - 2 * margin;
     if (!(usable > 0)) return false;
-    const int profiles = std::clamp(static_cast<int>(usable), 4, kMaxProfiles);
-    const int samples = 2 * static_cast<int>(std::ceil(h / kProfileStepPx)) + 1;
+    const int profiles = std::clamp(static_cast<int>(usable), 4, max_profiles);
+    const int samples =
+        std::min(kMaxSamples, 2 * static_cast<int>(std::ceil(h / kProfileStepPx)) + 1);
     const double ds = 2 * h / (samples - 1);
     const int quarter = std::max(2, samples / 4);
     profile_.resize(static_cast<std::size_t>(samples));
@@ -205,9 +211,12 @@ bool EdgeRefiner::refine(const cv::Mat& gray, std::array<cv::Point2f, 4>& corner
   for (std::size_t i = 0; i < 4; ++i) c[i] = corners[i];
   const std::array<cv::Point2d, 4> start = c;
   double cell = 0;
-  for (int pass = 0; pass < kMaxEdgePasses; ++pass) {
+  bool last = false;
+  for (int pass = 0; pass <= kMaxEdgePasses; ++pass) {
+    last = last || pass == kMaxEdgePasses;
     std::array<cv::Point2d, 4> ideal;
-    if (!measure_pass(gray, c, cell, out) || !out.corners(ideal)) {
+    if (!measure_pass(gray, c, last ? kMaxProfiles : kCoarseProfiles, cell, out) ||
+        !out.corners(ideal)) {
       out.clear();
       return false;
     }
@@ -217,7 +226,8 @@ bool EdgeRefiner::refine(const cv::Mat& gray, std::array<cv::Point2f, 4>& corner
       moved = std::max(moved, std::hypot(next.x - c[i].x, next.y - c[i].y));
       c[i] = next;
     }
-    if (pass > 0 && moved < kConvergedPx) break;
+    if (last) break;
+    last = pass > 0 && moved < kCoarseConvergedPx;
   }
   // A corner that moved by more than half a cell, beyond what the coarse corner may be
   // off by, was not this marker's corner.
@@ -237,7 +247,7 @@ bool EdgeRefiner::measure(const cv::Mat& gray, const std::array<cv::Point2f, 4>&
   std::array<cv::Point2d, 4> c;
   for (std::size_t i = 0; i < 4; ++i) c[i] = corners[i];
   double cell = 0;
-  if (measure_pass(gray, c, cell, out)) return true;
+  if (measure_pass(gray, c, kMaxProfiles, cell, out)) return true;
   out.clear();
   return false;
 }

@@ -73,10 +73,10 @@ class EdgeRefiner {
                EdgeMeasurement& out);
 
  private:
-  // One pass: profiles across each edge of the quadrilateral `c` (pixels), a line fitted
-  // to each edge's points. False when an edge has too few points.
-  bool measure_pass(const cv::Mat& gray, const std::array<cv::Point2d, 4>& c, double& cell,
-                    EdgeMeasurement& out);
+  // One pass: up to `max_profiles` profiles across each edge of the quadrilateral `c`
+  // (pixels), a line fitted to each edge's points. False when an edge has too few points.
+  bool measure_pass(const cv::Mat& gray, const std::array<cv::Point2d, 4>& c, int max_profiles,
+                    double& cell, EdgeMeasurement& out);
 
   PixelLens lens_;
   int marker_cells_ = 0;

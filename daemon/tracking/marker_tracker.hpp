@@ -103,13 +103,15 @@ struct TrackerOptions {
   // ArUco's candidate search, one adaptive threshold with a window of this many pixels of
   // the full image (13 on a half-size image), cells darker than their surroundings by
   // this many grey levels, and quads whose perimeter is at least this fraction of the
-  // image's larger side. Chosen on the independent frames (tests/tracking): they find the
+  // searched image's larger side (0.08: a marker of 13 px on a whole 640×480 frame, far
+  // smaller than the tests' smallest, 22 px at 1.2 m; the clutter's many small quads are
+  // not looked at). Chosen on the independent frames (tests/tracking): they find the
   // marker wherever ArUco's defaults (three windows, contrast 7, 0.03) do, in every
   // condition tried (blur, noise σ 8, dim light, near, far, 640×480 and 1280×720), at a
   // third to a quarter of the cost on cluttered backgrounds.
   double threshold_window_px = 26;
   double threshold_contrast = 15;
-  double min_perimeter_rate = 0.05;
+  double min_perimeter_rate = 0.08;
   // Settle the planar ambiguity with the frames before this one when the motion model
   // says they show the same pose (false: every frame on its own, taking the pose that
   // fits best; for comparison in tests and benchmarks).
