@@ -39,8 +39,8 @@ FUZZ_RUNS    ?=
 FUZZ_TARGETS ?=
 ASAN_BUILD   ?= build-asan
 
-.PHONY: all build deps deps-backports deps-fuzz test test-asan fuzz run bench lint format \
-        clean deb vm-deps vm-test
+.PHONY: all build deps deps-backports deps-fuzz test test-asan fuzz run bench example-ct lint \
+        format clean deb vm-deps vm-test
 
 all: build
 
@@ -140,13 +140,24 @@ run: deps
 	$(OSTD) run --config $(CONFIG) $(if $(FRAMES),--frames $(FRAMES)) --png $(PNG)
 	@echo "make run: the microdisplay picture is $(PNG)"
 
-bench: deps
+# The example jaw's CT, written as a DICOM series by tests/generators/make_example_ct, with
+# the example case around it (case.toml) and a config that runs it (ostd.toml).
+EXAMPLE_CT := $(abspath $(BUILD)/example-ct)
+example-ct: deps
+	$(MAKE) --no-print-directory build
+	$(BUILD)/bin/make_example_ct config/cases/example $(EXAMPLE_CT)
+	printf 'calibration = "%s"\ncase = "%s"\n' "$(CURDIR)/config/calibration/paper-device.yaml" \
+	  "$(EXAMPLE_CT)/case.toml" > $(EXAMPLE_CT)/ostd.toml
+	@echo "make example-ct: $(OSTD) run --config $(EXAMPLE_CT)/ostd.toml"
+
+bench: deps example-ct
 	$(MAKE) --no-print-directory build
 	$(BUILD)/bin/bench_pipeline
 	$(OSTD) bench accuracy --config $(CONFIG) --plot $(BUILD)/accuracy.png
 	$(OSTD) bench accuracy --config $(CONFIG) --case config/cases/example/board.toml --plot $(BUILD)/accuracy-board.png
 	$(OSTD) bench tracking --config $(CONFIG)
 	$(OSTD) bench soak --config $(CONFIG) --frames 3000
+	$(OSTD) bench render --config $(EXAMPLE_CT)/ostd.toml --plot $(BUILD)/fig6.png
 
 # The Debian package, built by dpkg-buildpackage from a copy of the work tree's files (tracked and new, not ignored) (so that
 # nothing is written beside the work tree), then checked by tests/package/check-deb.sh.

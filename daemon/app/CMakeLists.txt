@@ -14,15 +14,17 @@ add_library(ostd_app
   latency_stats.cpp
   output_devices.cpp
   push_commands.cpp
+  render_quality.cpp
   render_command.cpp
   run_command.cpp
+  scan_loading.cpp
   service_runtime.cpp
   session.cpp
   soak_benchmark.cpp
   track_command.cpp)
 target_link_libraries(ostd_app
   PUBLIC ostd_pose_json ostd_config ostd_calibration ostd_model ostd_capture ostd_tracking
-         ostd_overlay ostd_service ostd_control ostd_push ostd_exposure ostd_controls
+         ostd_overlay ostd_volume ostd_service ostd_control ostd_push ostd_exposure ostd_controls
          ostd_common ostd_opencv nlohmann_json::nlohmann_json Eigen3::Eigen CLI11::CLI11)
 
 # `ostd bench` only with OSTD_BENCH: the package builds without it, so the daemon on the

@@ -4,6 +4,7 @@
 #include <iostream>
 #include <memory>
 #include <string>
+#include <utility>
 
 #include <opencv2/core.hpp>
 
@@ -92,10 +93,14 @@ int bench_tracking(const BenchArgs& args) {
 
 int bench_render(const BenchArgs& args) {
   return guarded("render", [&] {
-    const config::Config cfg = load_config(args.config);
+    // The whole session, so that a case with a scan brings it, read and placed as the
+    // daemon would.
+    Session session = load_session(args.config);
     bench::RenderBenchmarkOptions options;
     options.frames = args.frames;
-    options.surfaces = load_scene(load_case(cfg.case_file, cfg.tracking.dictionary));
+    options.surfaces = std::move(session.scene);
+    options.case_scan = std::move(session.volume);
+    if (!session.volume_summary.empty()) std::cout << session.volume_summary << '\n';
     if (args.quick) {
       options.displays = {{430, 240}, {1280, 720}};
       options.volume_sides = {64, 256};

@@ -17,7 +17,9 @@ DaemonPipeline::DaemonPipeline(const Session& session, std::ostream& log)
       tracker(session.config.tracking, session.calibration.camera, session.calibration.distortion,
               tracking::tracker_options(session.config.tracking), session.case_description.markers),
       display(open_display(session.config.display, session.calibration)),
-      renderer(*display, session.scene) {}
+      renderer(*display, session.scene, session.volume) {
+  if (!session.volume_summary.empty()) log << "ostd: " << session.volume_summary << std::endl;
+}
 
 LoopOptions loop_options(const config::Config& cfg, DaemonPipeline& pipeline,
                          std::ostream* status) {
@@ -31,6 +33,9 @@ LoopOptions loop_options(const config::Config& cfg, DaemonPipeline& pipeline,
   options.filter = cfg.filter;
   options.status = status;
   options.calibration_reloader = &pipeline.reloader;
+  // The rest of a frame (capture, tracking, the meshes) takes a few ms: the scan may take
+  // 70 % of the camera's frame period.
+  options.scan_budget_us = 0.7e6 / cfg.camera.fps;
   options.poll_devices = [&pipeline] { return pipeline.devices.poll(monotonic_us()); };
   options.after_tracking = [&pipeline](const capture::Frame& frame,
                                        const tracking::TrackResult& tracked,

@@ -17,6 +17,7 @@
 
 #include "daemon/app/calibration_watcher.hpp"
 #include "daemon/app/latency_stats.hpp"
+#include "daemon/app/render_quality.hpp"
 #include "daemon/common/clock.hpp"
 #include "daemon/common/error.hpp"
 #include "daemon/tracking/pose_filter.hpp"
@@ -128,6 +129,38 @@ void write_png_atomically(const std::filesystem::path& file, const cv::Mat& rgba
   if (ec) throw Error(file.string() + ": cannot write PNG: " + ec.message());
 }
 
+namespace {
+
+// One picture's draw and present time to the scan's quality; a change (and, once, a
+// budget the lowest quality cannot keep) goes to the journal.
+void adjust_quality(RenderQuality& quality, overlay::VolumeRenderer& scan, int64_t draw_us,
+                    std::ostream* status, bool& floor_logged) {
+  const std::optional<QualityLevel> next = quality.add(draw_us);
+  char line[240];
+  if (next) {
+    scan.set_resolution_scale(next->resolution_scale);
+    scan.set_step_voxels(next->step_voxels);
+    std::snprintf(line, sizeof line,
+                  "ostd: a picture with the scan takes %.1f ms against its budget of %.1f ms: "
+                  "ray casting at %.2f of the display's resolution, step %.2f voxels",
+                  quality.last_median_us() / 1000, quality.budget_us() / 1000,
+                  static_cast<double>(next->resolution_scale),
+                  static_cast<double>(next->step_voxels));
+    if (status != nullptr) *status << line << std::endl;
+    floor_logged = false;
+  } else if (quality.at_floor() && !floor_logged) {
+    std::snprintf(line, sizeof line,
+                  "ostd: a picture with the scan takes %.1f ms against its budget of %.1f ms at "
+                  "the lowest quality; the frame rate will drop (crop the scan with roi_min_mm "
+                  "and roi_max_mm, or lower max_side)",
+                  quality.last_median_us() / 1000, quality.budget_us() / 1000);
+    if (status != nullptr) *status << line << std::endl;
+    floor_logged = true;
+  }
+}
+
+}  // namespace
+
 LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker& initial_tracker,
                            const model::Calibration& initial_calibration, overlay::Display& display,
                            overlay::Renderer& renderer, const LoopOptions& options,
@@ -152,6 +185,14 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
 
   const std::string source_name = source.describe();
   cv::Size refused_size;  // the size of the last frame refused for its size, to log once
+  // The scan's quality, kept within its budget (render_quality.hpp).
+  std::optional<RenderQuality> quality;
+  bool floor_logged = false;
+  if (overlay::VolumeRenderer* scan = renderer.volume();
+      scan != nullptr && options.scan_budget_us > 0) {
+    quality.emplace(QualityLevel{scan->resolution_scale(), scan->step_voxels()},
+                    options.scan_budget_us);
+  }
   display.make_current();
   while (!stop.load(std::memory_order_relaxed)) {
     if (options.frames > 0 && summary.frames >= static_cast<uint64_t>(options.frames)) break;
@@ -252,7 +293,11 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     const int64_t t_present = monotonic_us();
     stages.render.add(t_present - t_render);
     const int64_t t_shown = display.present();
-    stages.present.add(monotonic_us() - t_present);
+    const int64_t t_presented = monotonic_us();
+    stages.present.add(t_presented - t_present);
+    if (quality && drawn)
+      adjust_quality(*quality, *renderer.volume(), t_presented - t_render, options.status,
+                     floor_logged);
 
     const int64_t latency = t_shown - frame->t_capture_us;
     stages.latency.add(latency);

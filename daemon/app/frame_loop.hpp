@@ -36,6 +36,9 @@ struct LoopOptions {
   // changed; a new calibration is drawn with from that frame on (and a new tracker is
   // used when its intrinsics changed). The loop never stops for a refused file.
   CalibrationReloader* calibration_reloader = nullptr;
+  // What a picture with the case's scan may take to draw and present, µs; over it the
+  // ray casting's quality is lowered, and raised again when there is room (0: never).
+  double scan_budget_us = 0;
   // When set, called after every presented frame with the counts so far (the soak
   // benchmark samples the process's memory from it).
   std::function<void(const LoopSummary&)> after_frame;

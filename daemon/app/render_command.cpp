@@ -19,7 +19,7 @@ int render_command(const RenderArgs& args) {
     config::DisplayConfig display_config = session.config.display;
     display_config.backend = "offscreen";
     std::unique_ptr<overlay::Display> display = open_display(display_config, session.calibration);
-    overlay::Renderer renderer(*display, session.scene);
+    overlay::Renderer renderer(*display, session.scene, session.volume);
     display->make_current();
     overlay::DrawParams params;
     params.state = overlay::TrackingState::kTracking;

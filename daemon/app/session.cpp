@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include "daemon/app/output_devices.hpp"
+#include "daemon/app/scan_loading.hpp"
 #include "daemon/calibration/calibration_file.hpp"
 #include "daemon/calibration/calibration_store.hpp"
 #include "daemon/common/error.hpp"
@@ -138,6 +139,15 @@ SessionCheck check_session(const std::filesystem::path& config_file, const Overr
       report({"case"}, std::string("case: ") + e.what());
     }
   }
+  std::optional<LoadedScan> scan;
+  if (case_file.value && case_file.value->volume) {
+    try {
+      scan = load_scan(*case_file.value->volume);
+    } catch (const Error& e) {
+      report({"case"},
+             std::string("case: ") + case_file.value->file.string() + ": volume: " + e.what());
+    }
+  }
 
   if (calibration && case_file.value) {
     const model::Calibration& cal = *calibration;
@@ -162,8 +172,14 @@ SessionCheck check_session(const std::filesystem::path& config_file, const Overr
   }
 
   if (out.problems.empty()) {
-    out.session =
-        Session{std::move(cfg), *calibration, std::move(*case_file.value), std::move(scene)};
+    std::optional<overlay::SceneVolume> volume;
+    std::string volume_summary;
+    if (scan) {
+      volume = std::move(scan->volume);
+      volume_summary = std::move(scan->summary);
+    }
+    out.session = Session{std::move(cfg),   *calibration,      std::move(*case_file.value),
+                          std::move(scene), std::move(volume), std::move(volume_summary)};
   }
   return out;
 }

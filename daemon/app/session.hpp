@@ -36,6 +36,9 @@ struct Session {
   model::Calibration calibration;
   config::Case case_description;
   std::vector<overlay::SceneObject> scene;
+  // The case's scan ([volume]), ready to draw, and its line for the journal.
+  std::optional<overlay::SceneVolume> volume;
+  std::string volume_summary;
 };
 
 // What the command line puts over the config: `--input` over camera.source.

@@ -109,6 +109,14 @@ std::vector<RenderRow> run_render_benchmark(const RenderBenchmarkOptions& o) {
       overlay::Renderer surfaces(*display, o.surfaces);
       time(surfaces, RenderRow{0, 0, 0, "surfaces"});
     }
+    if (o.case_scan) {
+      overlay::Renderer own(*display, o.surfaces, o.case_scan);
+      time(own, RenderRow{0, 0, 0, "case scan"});
+      overlay::SceneVolume half = *o.case_scan;
+      half.options.resolution_scale = 0.5f * o.case_scan->options.resolution_scale;
+      overlay::Renderer halved(*display, o.surfaces, half);
+      time(halved, RenderRow{0, 0, 0, "case scan@1/2"});
+    }
     for (int side : o.volume_sides) {
       for (const std::string mode : {"volume", "volume+shading", "volume+shading@1/2"}) {
         overlay::VolumeRenderOptions options;

@@ -7,6 +7,7 @@
 // to 1280×720. Figures only; nothing here passes or fails.
 #include <filesystem>
 #include <iosfwd>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -20,6 +21,9 @@ struct RenderBenchmarkOptions {
   std::vector<int> volume_sides = {64, 128, 192, 256};
   int frames = 20;                             // timed per configuration, after two untimed
   std::vector<overlay::SceneObject> surfaces;  // the case's meshes, for "surfaces alone"
+  // The case's own scan ([volume]), timed with the surfaces at its own quality and at half
+  // its resolution ("case scan", "case scan@1/2"); not part of the plot.
+  std::optional<overlay::SceneVolume> case_scan;
 };
 
 struct RenderRow {

@@ -1,6 +1,7 @@
 #include "daemon/config/case_parser.hpp"
 
 #include <array>
+#include <cmath>
 #include <map>
 #include <utility>
 
@@ -76,6 +77,163 @@ void read_object(Checker& c, const toml::table& table, const std::string& prefix
   t.finish();
 }
 
+// The transfer presets of overlay/volume_renderer.hpp, here so that a case can be checked
+// without GL; test_scan_case renders each through `ostd render`.
+constexpr auto kTransferPresets = std::to_array<std::string_view>({"bone", "soft-tissue", "canal"});
+
+void read_fiducials(Checker& c, const toml::node& n, const std::string& key,
+                    std::vector<ScanFiducial>& out) {
+  const toml::array* array = n.as_array();
+  if (array == nullptr || !array->is_array_of_tables()) {
+    c.expected(n, key,
+               "an array of tables, each written [[volume.fiducial]] with scan_mm and case_mm");
+    return;
+  }
+  for (std::size_t i = 0; i < array->size(); ++i) {
+    const toml::table& table = *(*array)[i].as_table();
+    const std::string prefix = Checker::element(key, i);
+    TableReader t(c, table, prefix);
+    ScanFiducial f;
+    for (auto [leaf, point] :
+         {std::pair{"scan_mm", &f.scan_mm}, std::pair{"case_mm", &f.case_mm}}) {
+      t.field(leaf, [&](const toml::node& v, const std::string& k) {
+        set(*point, c.numbers<3>(v, k, {kPositionMm, kPositionMm, kPositionMm}, {"x", "y", "z"}));
+      });
+      if (!t.has(leaf)) {
+        c.report(line_of(table), prefix + "." + leaf,
+                 "missing; a fiducial is a point in the scan (scan_mm) and the same point on "
+                 "the model (case_mm)");
+      }
+    }
+    t.finish();
+    out.push_back(f);
+  }
+}
+
+void read_volume(Checker& c, const toml::table& table, CaseVolume& v) {
+  TableReader t(c, table, "volume");
+  const int header_line = line_of(table);
+  t.field("path", [&](const toml::node& n, const std::string& key) {
+    const auto s = c.non_empty_string(
+        n, key, "a DICOM series' folder or a NIfTI file (.nii, .nii.gz), relative to the case");
+    if (!s) return;
+    const fs::path path = resolve(c.file(), *s).lexically_normal();
+    std::error_code ec;
+    if (!fs::exists(path, ec)) {
+      c.report(line_of(n), key, "scan " + path.string() + " does not exist");
+    } else if (!fs::is_directory(path, ec) && !fs::is_regular_file(path, ec)) {
+      c.report(line_of(n), key, "scan " + path.string() + " is neither a folder nor a file");
+    }
+    v.path = path;
+  });
+  if (!t.has("path")) {
+    c.report(header_line, "volume.path", "missing; a DICOM series' folder or a NIfTI file");
+  }
+  t.field("series_uid", [&](const toml::node& n, const std::string& key) {
+    set(v.series_uid, c.string(n, key, "a DICOM SeriesInstanceUID (\"\" = the only series)"));
+  });
+  const bool placed = t.has("position_mm") || t.has("rotation_deg");
+  const std::array<double, 16> placement = read_placement(c, t);
+  if (placed) v.T_case_patient = placement;
+  t.field("fiducial", [&](const toml::node& n, const std::string& key) {
+    read_fiducials(c, n, key, v.fiducials);
+  });
+  if (placed && t.has("fiducial")) {
+    c.report(header_line, "volume",
+             "placed twice: give position_mm/rotation_deg or [[volume.fiducial]], not both");
+  } else if (!placed && !t.has("fiducial")) {
+    c.report(header_line, "volume",
+             "not placed: give the scan's position_mm and rotation_deg in the case frame, or "
+             "at least 3 [[volume.fiducial]] pairs");
+  } else if (!placed && v.fiducials.size() < 3) {
+    c.report(header_line, "volume.fiducial",
+             std::to_string(v.fiducials.size()) +
+                 " given; a rigid fit needs at least 3 fiducials not on one line");
+  }
+  t.field("max_fre_mm", [&](const toml::node& n, const std::string& key) {
+    set(v.max_fre_mm, c.number(n, key, above_to(0, 100)));
+  });
+  t.field("transfer", [&](const toml::node& n, const std::string& key) {
+    set(v.transfer, c.one_of(n, key, kTransferPresets));
+  });
+  t.field("transfer_points", [&](const toml::node& n, const std::string& key) {
+    const toml::array* array = n.as_array();
+    if (array == nullptr || array->size() < 2) {
+      c.expected(n, key, "an array of at least 2 points [value, r, g, b, opacity]");
+      return;
+    }
+    const Bounds unit = from_to(0, 1);
+    for (std::size_t i = 0; i < array->size(); ++i) {
+      const auto point = c.numbers<5>((*array)[i], Checker::element(key, i),
+                                      {from_to(-100000, 100000), unit, unit, unit, from_to(0, 100)},
+                                      {"value (HU)", "r", "g", "b", "opacity per mm"});
+      if (!point) return;
+      if (!v.transfer_points.empty() && (*point)[0] <= v.transfer_points.back()[0]) {
+        c.report(line_of((*array)[i]), Checker::element(key, i),
+                 "values must increase from point to point");
+        return;
+      }
+      v.transfer_points.push_back(*point);
+    }
+  });
+  if (t.has("transfer") && t.has("transfer_points")) {
+    c.report(header_line, "volume.transfer_points",
+             "give a preset (transfer) or points of your own (transfer_points), not both");
+  }
+  t.field("max_gradient_per_mm", [&](const toml::node& n, const std::string& key) {
+    set(v.max_gradient_per_mm, c.number(n, key, from_to(0, 100000), "HU/mm; 0 = any"));
+  });
+  t.field("window", [&](const toml::node& n, const std::string& key) {
+    set(v.window, c.number(n, key, from_to(0, 100000), "HU; 0 = the preset's own range"));
+  });
+  t.field("level", [&](const toml::node& n, const std::string& key) {
+    set(v.level, c.number(n, key, from_to(-100000, 100000), "HU"));
+  });
+  t.field("step_voxels", [&](const toml::node& n, const std::string& key) {
+    set(v.step_voxels, c.number(n, key, from_to(0.1, 4)));
+  });
+  t.field("resolution_scale", [&](const toml::node& n, const std::string& key) {
+    set(v.resolution_scale, c.number(n, key, from_to(0.25, 1)));
+  });
+  t.field("shading",
+          [&](const toml::node& n, const std::string& key) { set(v.shading, c.boolean(n, key)); });
+  for (auto [leaf, corner] :
+       {std::pair{"roi_min_mm", &v.roi_min_mm}, std::pair{"roi_max_mm", &v.roi_max_mm}}) {
+    t.field(leaf, [&](const toml::node& n, const std::string& key) {
+      if (auto p = c.numbers<3>(n, key, {kPositionMm, kPositionMm, kPositionMm}, {"x", "y", "z"}))
+        *corner = *p;
+    });
+  }
+  if (v.roi_min_mm.has_value() != v.roi_max_mm.has_value()) {
+    c.report(header_line, "volume.roi_min_mm",
+             "the region of interest needs both roi_min_mm and roi_max_mm");
+  } else if (v.roi_min_mm) {
+    for (int i = 0; i < 3; ++i) {
+      if ((*v.roi_min_mm)[static_cast<std::size_t>(i)] >=
+          (*v.roi_max_mm)[static_cast<std::size_t>(i)]) {
+        c.report(header_line, "volume.roi_max_mm",
+                 std::string("must be above roi_min_mm along ") + "xyz"[i]);
+        break;
+      }
+    }
+  }
+  t.field("clip_plane", [&](const toml::node& n, const std::string& key) {
+    const auto p =
+        c.numbers<4>(n, key, {from_to(-1, 1), from_to(-1, 1), from_to(-1, 1), kPositionMm},
+                     {"nx", "ny", "nz", "d (mm)"});
+    if (!p) return;
+    if (std::hypot((*p)[0], (*p)[1], (*p)[2]) < 1e-6) {
+      c.report(line_of(n), key, "the normal [nx, ny, nz] must not be zero");
+      return;
+    }
+    v.clip_plane = p;
+  });
+  t.field("max_side", [&](const toml::node& n, const std::string& key) {
+    set(v.max_side, c.integer(n, key, from_to(16, 2048), "voxels per side after reduction"));
+  });
+  t.finish();
+}
+
 void read_marker(Checker& c, const toml::table& table, const std::string& prefix,
                  std::optional<int> dictionary_size, std::string_view dictionary,
                  std::map<int64_t, std::string>& ids, LayoutMarker& marker) {
@@ -120,7 +278,8 @@ Case read_case(Checker& c, const toml::table& root, std::string_view dictionary)
   if (!top.has("name")) c.report(0, "name", "missing; a case needs name = \"...\"");
 
   constexpr std::string_view kNoObjects =
-      "the case has no objects; add at least one [[object]] table with a name and a mesh";
+      "the case has no objects; add at least one [[object]] table with a name and a mesh, "
+      "or a [volume]";
   top.field("object", [&](const toml::node& n, const std::string& key) {
     const toml::array* array = n.as_array();
     if (array != nullptr && array->empty()) {
@@ -138,7 +297,8 @@ Case read_case(Checker& c, const toml::table& root, std::string_view dictionary)
       result.objects.push_back(std::move(object));
     }
   });
-  if (!top.has("object")) c.report(0, "", std::string(kNoObjects));
+  // A scan alone is a case too (a CT to look into); otherwise there must be something to draw.
+  if (!top.has("object") && !top.has("volume")) c.report(0, "", std::string(kNoObjects));
 
   top.field("marker", [&](const toml::node& n, const std::string& key) {
     const toml::array* array = n.as_array();
@@ -155,6 +315,16 @@ Case read_case(Checker& c, const toml::table& root, std::string_view dictionary)
                   marker);
       result.markers.push_back(marker);
     }
+  });
+  top.field("volume", [&](const toml::node& n, const std::string& key) {
+    const toml::table* table = n.as_table();
+    if (table == nullptr) {
+      c.expected(n, key, "a table, written [volume]");
+      return;
+    }
+    CaseVolume v;
+    read_volume(c, *table, v);
+    result.volume = std::move(v);
   });
   top.finish();
   return result;

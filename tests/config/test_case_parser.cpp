@@ -131,15 +131,16 @@ TEST_F(CaseFile, UnknownKeyInAnObject) {
 }
 
 TEST_F(CaseFile, UnknownTopLevelKeyOrTable) {
-  EXPECT_EQ(only_problem("name = \"c\"\nauthor = \"x\"\n[[object]]\nname = \"jaw\"\n"
-                         "mesh = \"jaw.ply\"\n"),
-            file() + ":2: author: unknown key; allowed at the top level: name, object, marker");
+  EXPECT_EQ(
+      only_problem("name = \"c\"\nauthor = \"x\"\n[[object]]\nname = \"jaw\"\n"
+                   "mesh = \"jaw.ply\"\n"),
+      file() + ":2: author: unknown key; allowed at the top level: name, object, marker, volume");
   // A misspelt [[objects]] is unknown, and then the case has no objects at all.
   EXPECT_EQ(
       messages(parse("name = \"c\"\n[[objects]]\nname = \"jaw\"\nmesh = \"jaw.ply\"\n").problems),
       (std::vector<std::string>{
           file() + ": the case has no objects; add at least one [[object]] table with a "
-                   "name and a mesh",
+                   "name and a mesh, or a [volume]",
           file() + ":2: objects: unknown table; did you mean object?"}));
 }
 
@@ -147,11 +148,11 @@ TEST_F(CaseFile, NoObjects) {
   EXPECT_EQ(only_problem("name = \"empty\"\n"),
             file() +
                 ": the case has no objects; add at least one [[object]] table with a name "
-                "and a mesh");
+                "and a mesh, or a [volume]");
   EXPECT_EQ(only_problem("name = \"empty\"\nobject = []\n"),
             file() +
                 ":2: object: the case has no objects; add at least one [[object]] table "
-                "with a name and a mesh");
+                "with a name and a mesh, or a [volume]");
   EXPECT_EQ(only_problem("name = \"c\"\n[object]\nname = \"jaw\"\nmesh = \"jaw.ply\"\n"),
             file() +
                 ":2: object: expected an array of tables, each written [[object]], got a "
@@ -368,6 +369,138 @@ TEST_F(CaseFile, PlacementKeysGiveTheComposedMatrix) {
       "position_mm = [1, 2, 3]\nrotation_deg = [90, 0, 0]\n");
   ASSERT_TRUE(parsed.value.has_value()) << ::testing::PrintToString(messages(parsed.problems));
   EXPECT_EQ(parsed.value->objects[0].T_marker_object, marker_from_object({1, 2, 3}, {90, 0, 0}));
+}
+
+}  // namespace
+}  // namespace ostd::config
+
+namespace ostd::config {
+namespace {
+
+// [volume]: the case's scan. The parser checks the keys and that the path is there; reading
+// the scan itself is the session's (test_scan_case drives that end to end).
+class VolumeTable : public CaseFile {
+ protected:
+  VolumeTable() { dir_.write("ct/slice1.dcm", "not read by the parser"); }
+  std::string with_volume(const std::string& volume) {
+    return "name = \"c\"\n[[object]]\nname = \"jaw\"\nmesh = \"jaw.ply\"\n[volume]\n" + volume;
+  }
+  static constexpr const char* kFiducials =
+      "[[volume.fiducial]]\nscan_mm = [1, 2, 3]\ncase_mm = [4, 5, 6]\n"
+      "[[volume.fiducial]]\nscan_mm = [10, 2, 3]\ncase_mm = [13, 5, 6]\n"
+      "[[volume.fiducial]]\nscan_mm = [1, 20, 3]\ncase_mm = [4, 23, 6]\n";
+};
+
+TEST_F(VolumeTable, EveryKeyIsRead) {
+  const Parsed<Case> parsed = parse(
+      with_volume("path = \"ct\"\nseries_uid = \"1.2.3\"\nmax_fre_mm = 0.5\ntransfer = \"canal\"\n"
+                  "window = 1200\nlevel = 300\nstep_voxels = 0.75\nresolution_scale = 0.5\n"
+                  "shading = false\nroi_min_mm = [-30, -60, 0]\nroi_max_mm = [30, -20, 40]\n"
+                  "clip_plane = [0, 0, 1, -20]\nmax_side = 192\n" +
+                  std::string(kFiducials)));
+  ASSERT_TRUE(parsed.value) << ::testing::PrintToString(messages(parsed.problems));
+  ASSERT_TRUE(parsed.value->volume);
+  const CaseVolume& v = *parsed.value->volume;
+  EXPECT_EQ(v.path, dir_.path() / "ct");
+  EXPECT_EQ(v.series_uid, "1.2.3");
+  EXPECT_FALSE(v.T_case_patient);
+  ASSERT_EQ(v.fiducials.size(), 3u);
+  EXPECT_EQ(v.fiducials[1].scan_mm, (std::array<double, 3>{10, 2, 3}));
+  EXPECT_EQ(v.fiducials[2].case_mm, (std::array<double, 3>{4, 23, 6}));
+  EXPECT_EQ(v.max_fre_mm, 0.5);
+  EXPECT_EQ(v.transfer, "canal");
+  EXPECT_EQ(v.window, 1200);
+  EXPECT_EQ(v.level, 300);
+  EXPECT_EQ(v.step_voxels, 0.75);
+  EXPECT_EQ(v.resolution_scale, 0.5);
+  EXPECT_FALSE(v.shading);
+  EXPECT_EQ(*v.roi_min_mm, (std::array<double, 3>{-30, -60, 0}));
+  EXPECT_EQ(*v.roi_max_mm, (std::array<double, 3>{30, -20, 40}));
+  EXPECT_EQ(*v.clip_plane, (std::array<double, 4>{0, 0, 1, -20}));
+  EXPECT_EQ(v.max_side, 192);
+}
+
+TEST_F(VolumeTable, TransferPointsOfTheCase) {
+  const Parsed<Case> parsed =
+      parse(with_volume("path = \"ct\"\ntransfer_points = [[-100, 0, 1, 0, 0], [50, 0, 1, 0, 0.5], "
+                        "[300, 1, 1, 1, 0]]\nmax_gradient_per_mm = 800\n" +
+                        std::string(kFiducials)));
+  ASSERT_TRUE(parsed.value) << ::testing::PrintToString(messages(parsed.problems));
+  const CaseVolume& v = *parsed.value->volume;
+  ASSERT_EQ(v.transfer_points.size(), 3u);
+  EXPECT_EQ(v.transfer_points[1], (std::array<double, 5>{50, 0, 1, 0, 0.5}));
+  EXPECT_EQ(v.max_gradient_per_mm, 800);
+  EXPECT_EQ(only_problem(with_volume("path = \"ct\"\ntransfer_points = [[10, 0, 1, 0, 0], "
+                                     "[5, 0, 1, 0, 1]]\n" +
+                                     std::string(kFiducials))),
+            file() + ":7: volume.transfer_points[1]: values must increase from point to point");
+  EXPECT_EQ(only_problem(with_volume("path = \"ct\"\ntransfer = \"bone\"\n"
+                                     "transfer_points = [[0, 0, 1, 0, 0], [5, 0, 1, 0, 1]]\n" +
+                                     std::string(kFiducials))),
+            file() +
+                ":5: volume.transfer_points: give a preset (transfer) or points of your own "
+                "(transfer_points), not both");
+  EXPECT_EQ(only_problem(with_volume("path = \"ct\"\ntransfer_points = [[0, 0, 2, 0, 0], "
+                                     "[5, 0, 1, 0, 1]]\n" +
+                                     std::string(kFiducials))),
+            file() + ":7: volume.transfer_points[0][2]: expected a number from 0 to 1 (g), got 2");
+}
+
+TEST_F(VolumeTable, APlacementInsteadOfFiducialsAndAScanAlone) {
+  const Parsed<Case> parsed =
+      parse("name = \"ct only\"\n[volume]\npath = \"ct\"\nposition_mm = [5, 0, 0]\n");
+  ASSERT_TRUE(parsed.value) << ::testing::PrintToString(messages(parsed.problems));
+  EXPECT_TRUE(parsed.value->objects.empty());
+  ASSERT_TRUE(parsed.value->volume && parsed.value->volume->T_case_patient);
+  EXPECT_EQ((*parsed.value->volume->T_case_patient)[3], 5.0);
+  EXPECT_EQ(parsed.value->volume->transfer, "bone") << "the default preset";
+}
+
+TEST_F(VolumeTable, EachMistakeIsNamedWithItsLine) {
+  EXPECT_EQ(only_problem(with_volume("position_mm = [0, 0, 0]\n")),
+            file() + ":5: volume.path: missing; a DICOM series' folder or a NIfTI file");
+  EXPECT_EQ(
+      only_problem(with_volume("path = \"scans/ct\"\nposition_mm = [0, 0, 0]\n")),
+      file() + ":6: volume.path: scan " + (dir_.path() / "scans/ct").string() + " does not exist");
+  EXPECT_EQ(only_problem(with_volume("path = \"ct\"\n")),
+            file() +
+                ":5: volume: not placed: give the scan's position_mm and rotation_deg in the "
+                "case frame, or at least 3 [[volume.fiducial]] pairs");
+  EXPECT_EQ(only_problem(
+                with_volume("path = \"ct\"\nposition_mm = [0, 0, 0]\n" + std::string(kFiducials))),
+            file() +
+                ":5: volume: placed twice: give position_mm/rotation_deg or "
+                "[[volume.fiducial]], not both");
+  EXPECT_EQ(only_problem(with_volume("path = \"ct\"\n[[volume.fiducial]]\nscan_mm = [1, 2, 3]\n"
+                                     "case_mm = [4, 5, 6]\n")),
+            file() +
+                ":5: volume.fiducial: 1 given; a rigid fit needs at least 3 fiducials not on "
+                "one line");
+  EXPECT_EQ(only_problem(with_volume("path = \"ct\"\n[[volume.fiducial]]\nscan_mm = [1, 2, 3]\n" +
+                                     std::string(kFiducials).substr(60))),
+            file() +
+                ":7: volume.fiducial[0].case_mm: missing; a fiducial is a point in the scan "
+                "(scan_mm) and the same point on the model (case_mm)");
+  EXPECT_EQ(
+      only_problem(with_volume("path = \"ct\"\ntransfer = \"bones\"\n" + std::string(kFiducials))),
+      file() +
+          ":7: volume.transfer: expected one of bone, soft-tissue, canal, got "
+          "\"bones\" (did you mean \"bone\"?)");
+  EXPECT_EQ(only_problem(
+                with_volume("path = \"ct\"\nroi_min_mm = [0, 0, 0]\n" + std::string(kFiducials))),
+            file() +
+                ":5: volume.roi_min_mm: the region of interest needs both roi_min_mm and "
+                "roi_max_mm");
+  EXPECT_EQ(only_problem(with_volume("path = \"ct\"\nroi_min_mm = [0, 0, 0]\n"
+                                     "roi_max_mm = [10, 0, 10]\n" +
+                                     std::string(kFiducials))),
+            file() + ":5: volume.roi_max_mm: must be above roi_min_mm along y");
+  EXPECT_EQ(only_problem(with_volume("path = \"ct\"\nclip_plane = [0, 0, 0, 5]\n" +
+                                     std::string(kFiducials))),
+            file() + ":7: volume.clip_plane: the normal [nx, ny, nz] must not be zero");
+  EXPECT_EQ(
+      only_problem(with_volume("path = \"ct\"\nresolution_scale = 2\n" + std::string(kFiducials))),
+      file() + ":7: volume.resolution_scale: expected a number from 0.25 to 1, got 2");
 }
 
 }  // namespace

@@ -22,3 +22,9 @@ ostd_e2e_test(test_bad_input 300 test_bad_input.cpp)
 ostd_e2e_test(test_real_images 300 test_real_images.cpp ostd_calibration)
 # `ostd bench soak`: the memory figures' structure, never their values.
 ostd_e2e_test(test_soak_cli 600 test_soak_cli.cpp)
+# A case with a CT ([volume]) through render, run and check-config; the CT is written by
+# tests/generators/make_example_ct.
+ostd_e2e_test(test_scan_case 300 test_scan_case.cpp ostd_opencv tomlplusplus::tomlplusplus)
+target_compile_definitions(test_scan_case PRIVATE
+  OSTD_MAKE_EXAMPLE_CT="$<TARGET_FILE:make_example_ct>")
+add_dependencies(test_scan_case make_example_ct)

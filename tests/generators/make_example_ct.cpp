@@ -6,10 +6,10 @@
 //
 // reads CASE_DIR/jaw.ply and CASE_DIR/nerve_canal.ply (the example case, placed as its
 // case.toml places them: at (0, −50, 0) mm in the case frame), and writes OUT_DIR/ct-NNN.dcm
-// and OUT_DIR/geometry.toml. The scan's patient frame is turned and moved against the case
-// frame (a scanner does not know where the marker is): T_case_patient is in geometry.toml,
-// with the centres of four 1.5 mm steel beads set into the model's base, in both frames, for
-// a registration by fiducials.
+// and OUT_DIR/geometry.toml (and OUT_DIR/case.toml, the example case with this CT). The scan's
+// patient frame is turned and moved against the case frame (a scanner does not know where the
+// marker is): T_case_patient is in geometry.toml, with the centres of four 1.5 mm steel beads set
+// into the model's base, in both frames, for a registration by fiducials.
 //
 // Values (Hounsfield units): air −1000; the jaw's outer 1.5 mm cortical bone 1700, the
 // cancellous bone inside it 450; the nerve canal 30 (soft tissue); the beads 3000. Sensor
@@ -275,6 +275,32 @@ int main(int argc, char** argv) {
                     "[[bead]]\nscan_mm = [%.4f, %.4f, %.4f]\ncase_mm = [%.4f, %.4f, %.4f]\n",
                     bp.x(), bp.y(), bp.z(), b.x(), b.y(), b.z());
       geometry << buf;
+    }
+    // The example case with this scan in place of the canal's mesh, placed by its beads
+    // as a person who picked them in the scan would: what `make bench` times.
+    std::ofstream with_ct(out / "case.toml");
+    const std::string meshes = fs::absolute(case_dir).string();
+    with_ct << "# Written by make_example_ct: the example case (its jaw and implant, placed as\n"
+               "# its case.toml places them) with this CT, which shows the nerve canal.\n"
+               "name = \"Example lower jaw with its CT\"\n\n"
+               "[[object]]\nname = \"jaw\"\nmesh = \""
+            << meshes
+            << "/jaw.ply\"\ncolor = [0.85, 0.82, 0.75, 0.35]\nposition_mm = [0.0, -50.0, 0.0]\n\n"
+               "[[object]]\nname = \"implant\"\nmesh = \""
+            << meshes
+            << "/implant.ply\"\ncolor = [0.72, 0.74, 0.78, 1.0]\n"
+               "position_mm = [17.011, -45.171, 20.5]\n\n"
+               "[volume]\npath = \".\"\ntransfer = \"canal\"\n"
+               "resolution_scale = 0.5  # 60 fps at 430x240 on llvmpipe, 18 at full resolution\n"
+               "roi_min_mm = [-40.0, -80.0, -5.0]\nroi_max_mm = [40.0, -20.0, 35.0]\n";
+    for (const Eigen::Vector3d& b : beads_case) {
+      const Eigen::Vector3d bp = (T * b.homogeneous()).head<3>();
+      char buf[200];
+      std::snprintf(buf, sizeof buf,
+                    "\n[[volume.fiducial]]\nscan_mm = [%.4f, %.4f, %.4f]\n"
+                    "case_mm = [%.4f, %.4f, %.4f]\n",
+                    bp.x(), bp.y(), bp.z(), b.x(), b.y(), b.z());
+      with_ct << buf;
     }
     std::printf("make_example_ct: %dx%dx%d voxels (%.1f x %.1f x %.1f mm) in %s\n", nx, ny, nz,
                 nx * kPixelMm, ny * kPixelMm, nz * kSliceMm, out.string().c_str());
