@@ -24,11 +24,8 @@ namespace {
 constexpr std::size_t kMaxVoxels = std::size_t{256} * 256 * 256;
 
 Eigen::Matrix4d matrix_of(const std::array<double, 16>& m) {
-  Eigen::Matrix4d out;
-  for (int r = 0; r < 4; ++r) {
-    for (int c = 0; c < 4; ++c) out(r, c) = m[static_cast<std::size_t>(r * 4 + c)];
-  }
-  return out;
+  // Row-major, as the case file writes it.
+  return Eigen::Map<const Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(m.data());
 }
 
 Eigen::Vector3d vector_of(const std::array<double, 3>& a) {

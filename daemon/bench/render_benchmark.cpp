@@ -99,8 +99,8 @@ std::vector<RenderRow> run_render_benchmark(const RenderBenchmarkOptions& o) {
         if (f >= 0)
           ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
       }
-      row.width = width;
-      row.height = height;
+      row.width = display->width();
+      row.height = display->height();
       row.ms_p50 = percentile(ms, 0.5);
       row.ms_p90 = percentile(ms, 0.9);
       rows.push_back(row);

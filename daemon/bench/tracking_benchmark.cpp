@@ -386,7 +386,7 @@ std::vector<ClutterResult> run_clutter_benchmark(const TrackingBenchmarkOptions&
         Eigen::Matrix4d away = Eigen::Matrix4d::Identity();
         away(0, 3) = 1e5;
         away(2, 3) = 400;
-        renderer.render(away, background, imaging, static_cast<uint64_t>(n + 1000003), empty);
+        renderer.render(away, background, imaging, static_cast<uint64_t>(n) + 1000003, empty);
         for (int k = 0; k < 4; ++k)
           timed(empty, timing ? &no_marker : nullptr, timing ? &no_marker_split : nullptr);
         const bool found =

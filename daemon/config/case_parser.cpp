@@ -94,8 +94,9 @@ void read_fiducials(Checker& c, const toml::node& n, const std::string& key,
     const std::string prefix = Checker::element(key, i);
     TableReader t(c, table, prefix);
     ScanFiducial f;
-    for (auto [leaf, point] :
+    for (const auto& [leaf, target] :
          {std::pair{"scan_mm", &f.scan_mm}, std::pair{"case_mm", &f.case_mm}}) {
+      std::array<double, 3>* point = target;  // a lambda may not capture a binding (clang 14)
       t.field(leaf, [&](const toml::node& v, const std::string& k) {
         set(*point, c.numbers<3>(v, k, {kPositionMm, kPositionMm, kPositionMm}, {"x", "y", "z"}));
       });
@@ -108,6 +109,40 @@ void read_fiducials(Checker& c, const toml::node& n, const std::string& key,
     t.finish();
     out.push_back(f);
   }
+}
+
+void read_rigid_transform(Checker& c, const toml::node& n, const std::string& key,
+                          std::optional<std::array<double, 16>>& out) {
+  const toml::array* array = n.as_array();
+  if (array == nullptr || array->size() != 16) {
+    c.expected(n, key, "16 numbers: a rigid 4×4 transform, row by row");
+    return;
+  }
+  std::array<double, 16> m{};
+  for (std::size_t i = 0; i < 16; ++i) {
+    const auto v = c.number((*array)[i], Checker::element(key, i), from_to(-10000, 10000));
+    if (!v) return;
+    m[i] = *v;
+  }
+  // Rotation part orthonormal with determinant +1 (to 1e-4, what 5 decimals of a
+  // printed matrix keep), last row 0 0 0 1.
+  double worst = std::abs(m[12]) + std::abs(m[13]) + std::abs(m[14]) + std::abs(m[15] - 1);
+  for (std::size_t a = 0; a < 3; ++a) {
+    for (std::size_t b = 0; b < 3; ++b) {
+      double dot = 0;
+      for (std::size_t r = 0; r < 3; ++r) dot += m[4 * r + a] * m[4 * r + b];
+      worst = std::max(worst, std::abs(dot - (a == b ? 1.0 : 0.0)));
+    }
+  }
+  const double det = m[0] * (m[5] * m[10] - m[6] * m[9]) - m[1] * (m[4] * m[10] - m[6] * m[8]) +
+                     m[2] * (m[4] * m[9] - m[5] * m[8]);
+  if (worst > 1e-4 || det < 0) {
+    c.report(line_of(n), key,
+             "not a rigid transform: its rotation must be orthonormal with determinant +1 and "
+             "its last row 0 0 0 1 (a scaled or mirrored scan is not one the case can place)");
+    return;
+  }
+  out = m;
 }
 
 void read_volume(Checker& c, const toml::table& table, CaseVolume& v) {
@@ -132,19 +167,25 @@ void read_volume(Checker& c, const toml::table& table, CaseVolume& v) {
   t.field("series_uid", [&](const toml::node& n, const std::string& key) {
     set(v.series_uid, c.string(n, key, "a DICOM SeriesInstanceUID (\"\" = the only series)"));
   });
-  const bool placed = t.has("position_mm") || t.has("rotation_deg");
+  const bool by_parts = t.has("position_mm") || t.has("rotation_deg");
   const std::array<double, 16> placement = read_placement(c, t);
-  if (placed) v.T_case_patient = placement;
+  if (by_parts) v.T_case_patient = placement;
+  // The matrix a registration tool wrote: rigid, row-major, patient (mm) → case (mm).
+  t.field("transform", [&](const toml::node& n, const std::string& key) {
+    read_rigid_transform(c, n, key, v.T_case_patient);
+  });
+  const bool placed = by_parts || t.has("transform");
   t.field("fiducial", [&](const toml::node& n, const std::string& key) {
     read_fiducials(c, n, key, v.fiducials);
   });
-  if (placed && t.has("fiducial")) {
+  if ((by_parts && t.has("transform")) || (placed && t.has("fiducial"))) {
     c.report(header_line, "volume",
-             "placed twice: give position_mm/rotation_deg or [[volume.fiducial]], not both");
+             "placed twice: give position_mm/rotation_deg, a transform or [[volume.fiducial]], "
+             "only one of them");
   } else if (!placed && !t.has("fiducial")) {
     c.report(header_line, "volume",
-             "not placed: give the scan's position_mm and rotation_deg in the case frame, or "
-             "at least 3 [[volume.fiducial]] pairs");
+             "not placed: give the scan's position_mm and rotation_deg in the case frame, its "
+             "transform, or at least 3 [[volume.fiducial]] pairs");
   } else if (!placed && v.fiducials.size() < 3) {
     c.report(header_line, "volume.fiducial",
              std::to_string(v.fiducials.size()) +
@@ -197,8 +238,9 @@ void read_volume(Checker& c, const toml::table& table, CaseVolume& v) {
   });
   t.field("shading",
           [&](const toml::node& n, const std::string& key) { set(v.shading, c.boolean(n, key)); });
-  for (auto [leaf, corner] :
+  for (const auto& [leaf, target] :
        {std::pair{"roi_min_mm", &v.roi_min_mm}, std::pair{"roi_max_mm", &v.roi_max_mm}}) {
+    std::optional<std::array<double, 3>>* corner = target;  // not a binding: clang 14
     t.field(leaf, [&](const toml::node& n, const std::string& key) {
       if (auto p = c.numbers<3>(n, key, {kPositionMm, kPositionMm, kPositionMm}, {"x", "y", "z"}))
         *corner = *p;

@@ -456,6 +456,29 @@ TEST_F(VolumeTable, APlacementInsteadOfFiducialsAndAScanAlone) {
   EXPECT_EQ(parsed.value->volume->transfer, "bone") << "the default preset";
 }
 
+TEST_F(VolumeTable, ARigidTransformPlacesTheScanAndAnythingElseIsRefused) {
+  // 90° about z, then 10 mm along x.
+  const Parsed<Case> parsed =
+      parse(with_volume("path = \"ct\"\ntransform = [0, -1, 0, 10, 1, 0, 0, 0, 0, 0, 1, 0, "
+                        "0, 0, 0, 1]\n"));
+  ASSERT_TRUE(parsed.value) << ::testing::PrintToString(messages(parsed.problems));
+  const std::array<double, 16> T = *parsed.value->volume->T_case_patient;
+  expect_near(apply(T, {1, 0, 0, 1}), {10, 1, 0, 1});
+  const std::string rigid = "rotation must be orthonormal with determinant +1";
+  for (const char* bad : {"[2, 0, 0, 0, 0, 2, 0, 0, 0, 0, 2, 0, 0, 0, 0, 1]",     // scaled
+                          "[-1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]",    // mirrored
+                          "[1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 1, 1]"}) {  // projective
+    EXPECT_NE(only_problem(with_volume("path = \"ct\"\ntransform = " + std::string(bad) + "\n"))
+                  .find(rigid),
+              std::string::npos)
+        << bad;
+  }
+  EXPECT_EQ(only_problem(with_volume("path = \"ct\"\ntransform = [1, 0, 0]\n")),
+            file() +
+                ":7: volume.transform: expected 16 numbers: a rigid 4×4 transform, row by "
+                "row, got [1, 0, 0]");
+}
+
 TEST_F(VolumeTable, EachMistakeIsNamedWithItsLine) {
   EXPECT_EQ(only_problem(with_volume("position_mm = [0, 0, 0]\n")),
             file() + ":5: volume.path: missing; a DICOM series' folder or a NIfTI file");
@@ -465,12 +488,12 @@ TEST_F(VolumeTable, EachMistakeIsNamedWithItsLine) {
   EXPECT_EQ(only_problem(with_volume("path = \"ct\"\n")),
             file() +
                 ":5: volume: not placed: give the scan's position_mm and rotation_deg in the "
-                "case frame, or at least 3 [[volume.fiducial]] pairs");
+                "case frame, its transform, or at least 3 [[volume.fiducial]] pairs");
   EXPECT_EQ(only_problem(
                 with_volume("path = \"ct\"\nposition_mm = [0, 0, 0]\n" + std::string(kFiducials))),
             file() +
-                ":5: volume: placed twice: give position_mm/rotation_deg or "
-                "[[volume.fiducial]], not both");
+                ":5: volume: placed twice: give position_mm/rotation_deg, a transform or "
+                "[[volume.fiducial]], only one of them");
   EXPECT_EQ(only_problem(with_volume("path = \"ct\"\n[[volume.fiducial]]\nscan_mm = [1, 2, 3]\n"
                                      "case_mm = [4, 5, 6]\n")),
             file() +

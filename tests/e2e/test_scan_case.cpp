@@ -82,7 +82,7 @@ class ScanCase : public ::testing::Test {
   }
   static fs::path config_for(const std::string& name, const std::string& case_text) {
     write_file(*dir_ / (name + ".case.toml"), case_text);
-    const fs::path config = *dir_ / (name + ".toml");
+    fs::path config = *dir_ / (name + ".toml");
     write_file(config, "calibration = \"" + (*dir_ / "calibration.yaml").string() +
                            "\"\ncase = \"" + (*dir_ / (name + ".case.toml")).string() + "\"\n");
     return config;
@@ -106,7 +106,7 @@ cv::Mat yellow(const cv::Mat& bgr) {
   cv::Mat mask(bgr.size(), CV_8U, cv::Scalar(0));
   for (int r = 0; r < bgr.rows; ++r) {
     for (int c = 0; c < bgr.cols; ++c) {
-      const cv::Vec3b p = bgr.at<cv::Vec3b>(r, c);
+      const cv::Vec3b& p = bgr.at<cv::Vec3b>(r, c);
       mask.at<uint8_t>(r, c) = (p[2] > 90 && p[1] > 70 && p[0] < 0.45 * p[2]) ? 255 : 0;
     }
   }
@@ -170,7 +170,7 @@ TEST_F(ScanCase, TheCasesOwnTransferFunctionIsUsed) {
   cv::Mat green(own.size(), CV_8U, cv::Scalar(0));
   for (int r = 0; r < own.rows; ++r) {
     for (int c = 0; c < own.cols; ++c) {
-      const cv::Vec3b p = own.at<cv::Vec3b>(r, c);
+      const cv::Vec3b& p = own.at<cv::Vec3b>(r, c);
       green.at<uint8_t>(r, c) = (p[1] > 70 && p[2] < 0.45 * p[1] && p[0] < 0.45 * p[1]) ? 255 : 0;
     }
   }

@@ -76,7 +76,7 @@ class XRays {
  public:
   XRays(std::vector<Triangle> triangles, double y0, double z0, double dy, double dz, int ny, int nz)
       : triangles_(std::move(triangles)), y0_(y0), z0_(z0), dy_(dy), dz_(dz), ny_(ny), nz_(nz) {
-    buckets_.resize(static_cast<std::size_t>(ny * nz));
+    buckets_.resize(static_cast<std::size_t>(ny) * static_cast<std::size_t>(nz));
     for (std::size_t t = 0; t < triangles_.size(); ++t) {
       const Triangle& tr = triangles_[t];
       const double ylo = std::min({tr.a.y(), tr.b.y(), tr.c.y()});
@@ -88,14 +88,18 @@ class XRays {
       const int k0 = std::max(0, static_cast<int>(std::floor((zlo - z0_) / dz_)));
       const int k1 = std::min(nz_ - 1, static_cast<int>(std::ceil((zhi - z0_) / dz_)));
       for (int k = k0; k <= k1; ++k) {
-        for (int j = j0; j <= j1; ++j) buckets_[static_cast<std::size_t>(k * ny_ + j)].push_back(t);
+        for (int j = j0; j <= j1; ++j) buckets_[bucket(j, k)].push_back(t);
       }
     }
+  }
+  std::size_t bucket(int j, int k) const {
+    return static_cast<std::size_t>(k) * static_cast<std::size_t>(ny_) +
+           static_cast<std::size_t>(j);
   }
   // Crossings of the ray at (y, z), sorted; (y, z) must lie in the bucket (j, k).
   std::vector<double> crossings(double y, double z, int j, int k) const {
     std::vector<double> xs;
-    for (std::size_t t : buckets_[static_cast<std::size_t>(k * ny_ + j)]) {
+    for (std::size_t t : buckets_[bucket(j, k)]) {
       const Triangle& tr = triangles_[t];
       // Barycentric test in the yz plane.
       const double d = (tr.b.y() - tr.a.y()) * (tr.c.z() - tr.a.z()) -
