@@ -544,7 +544,7 @@ TEST(CameraCalibration, TheReportShowsTheResidualsWhereTheCornersAre) {
   EXPECT_GE(layout.canvas.height, layout.image_area.y + 480 + 200);
 
   const auto is = [&](cv::Point p, const cv::Scalar& c) {
-    const cv::Vec3b v = img.at<cv::Vec3b>(p);
+    const cv::Vec3b& v = img.at<cv::Vec3b>(p);
     return v[0] == c[0] && v[1] == c[1] && v[2] == c[2];
   };
   // Every drawn corner is a coloured dot; the image area elsewhere is background.
@@ -564,7 +564,7 @@ TEST(CameraCalibration, TheReportShowsTheResidualsWhereTheCornersAre) {
   const cv::Mat chart = img(layout.chart_area);
   for (int y = 0; y < chart.rows; ++y) {
     for (int x = 0; x < chart.cols; ++x) {
-      const cv::Vec3b v = chart.at<cv::Vec3b>(y, x);
+      const cv::Vec3b& v = chart.at<cv::Vec3b>(y, x);
       red += v[2] > 200 && v[1] < 120 && v[0] < 120 ? 1 : 0;
     }
   }
@@ -585,6 +585,7 @@ CliRun run_cli(std::vector<std::string> argv) {
   ostd::app::add_calibrate_camera_command(*calibrate, run.status);
   argv.insert(argv.begin(), "ostd");
   std::vector<char*> c_argv;
+  c_argv.reserve(argv.size());
   for (std::string& a : argv) c_argv.push_back(a.data());
   ::testing::internal::CaptureStdout();
   ::testing::internal::CaptureStderr();

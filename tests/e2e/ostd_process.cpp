@@ -45,7 +45,7 @@ void write_file(const std::filesystem::path& file, const std::string& text) {
 }
 
 std::filesystem::path make_temp_dir(const std::string& name) {
-  const std::filesystem::path dir =
+  std::filesystem::path dir =
       std::filesystem::path(OSTD_TEST_TMP) / (name + "-" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
@@ -82,6 +82,7 @@ BackgroundOstd::BackgroundOstd(const std::vector<std::string>& args,
   std::vector<std::string> storage = {OSTD_BINARY};
   storage.insert(storage.end(), args.begin(), args.end());
   std::vector<char*> argv;
+  argv.reserve(storage.size() + 1);
   for (std::string& s : storage) argv.push_back(s.data());
   argv.push_back(nullptr);
   const int err_fd = ::open(stderr_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
