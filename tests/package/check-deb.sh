@@ -25,7 +25,10 @@ grep -q systemd-sysusers "$work/control/postinst" || fail "postinst does not cre
 grep -q systemd-tmpfiles "$work/control/postinst" || fail "postinst does not create /var/lib/ostd"
 grep -q 'deb-systemd-helper' "$work/control/postinst" || fail "postinst does not enable ostd.service"
 if readelf -d "$work/root/usr/bin/ostd" | grep -qi apriltag; then fail "ostd links AprilTag"; fi
-"$work/root/usr/bin/ostd" bench --help >/dev/null 2>&1 && fail "the shipped ostd has ostd bench"
+# (CLI11 prints the top-level help for `ostd bench --help` even without the subcommand, so
+# the subcommand list is what tells.)
+help=$("$work/root/usr/bin/ostd" --help)
+grep -q '^  bench ' <<<"$help" && fail "the shipped ostd has ostd bench"
 "$work/root/usr/bin/ostd" check-config "$work/root/etc/ostd/ostd.toml" >"$work/check.txt" 2>&1 ||
   grep -q 'device.yaml' "$work/check.txt" || fail "the factory config: $(cat "$work/check.txt")"
 echo "check-deb: $deb is complete, lintian clean"
