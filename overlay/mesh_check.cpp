@@ -643,6 +643,13 @@ void check_obj(std::string_view bytes, const Reporter& r) {
       const std::optional<double> x = to_double(w[i]);
       if (!x) r.fail(shown(w[i]) + " is not a number", n);
       if (!std::isfinite(*x)) r.fail(std::string(w[0]) + " values must be finite", n);
+      // Assimp counts a vertex's numbers by their first character (a digit, + or -), so
+      // ".5" is no number to it, and the vertex is dropped (found by make fuzz: the
+      // failure it then raises leaks Assimp's half-built meshes).
+      const char lead = w[i].front();
+      if ((lead < '0' || lead > '9') && lead != '-' && lead != '+') {
+        r.fail(shown(w[i]) + " must begin with a digit or a sign (write 0.5, not .5)", n);
+      }
       out.push_back(*x);
     }
     return out;

@@ -362,8 +362,12 @@ TEST_F(MeshFiles, ObjStatementsThatAssimpWouldReadDifferentlyAreRefused) {
   EXPECT_NE(error_for(write("comment.obj", triangle + "f 1 2 3 # one\n"))
                 .find(":5: a comment after a face, line or point"),
             std::string::npos);
-  // What reads alike stays readable: a comment after a vertex, a weight, colours.
-  EXPECT_EQ(load_mesh(write("ok.obj", "v 0 0 0 1 # origin\nv 2 0 0 2\nv 0 1 0 1 0 0\nf 1 2 3\n"))
+  // ".5" is no number to Assimp: the vertex is dropped and its failure leaks meshes.
+  EXPECT_NE(error_for(write("dot.obj", "v 0 0 0\nv 1 0 .5\nv 0 1 0\nf 1 2 3\n"))
+                .find(":2: \".5\" must begin with a digit or a sign"),
+            std::string::npos);
+  // What reads alike stays readable: a comment after a vertex, a weight, colours, signs.
+  EXPECT_EQ(load_mesh(write("ok.obj", "v 0 0 0 1 # origin\nv 2 0 -.5 2\nv 0 +1 0 1 0 0\nf 1 2 3\n"))
                 .indices.size(),
             3u);
 }
