@@ -37,6 +37,7 @@ FUZZ_BUILD   ?= build-fuzz
 FUZZ_SECONDS ?= 60
 FUZZ_RUNS    ?=
 FUZZ_TARGETS ?=
+FUZZ_SEED    ?=
 ASAN_BUILD   ?= build-asan
 
 .PHONY: all build deps deps-backports deps-fuzz test test-asan fuzz run bench example-ct lint \
@@ -124,14 +125,16 @@ else
 	  $(ASAN_ENV) $(ASAN_BUILD)/bin/$$t --gtest_brief=1 || exit 1; done
 endif
 
-# Each reader's libFuzzer target for FUZZ_SECONDS (and at most FUZZ_RUNS inputs), clang
-# with ASan and UBSan; prints executions, coverage and findings, exit 1 on a finding.
+# Each reader's libFuzzer target for FUZZ_SECONDS (and at most FUZZ_RUNS inputs, drawn
+# from FUZZ_SEED when given), clang with ASan and UBSan; prints executions, coverage and
+# findings, exit 1 on a finding.
 fuzz: deps deps-fuzz
 	@[ -f $(FUZZ_BUILD)/build.ninja ] || cmake -S . -B $(FUZZ_BUILD) -G Ninja \
 	  -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang-14 \
 	  -DCMAKE_CXX_COMPILER=clang++-14 -DOSTD_FUZZ=ON
 	cmake --build $(FUZZ_BUILD) -j $(JOBS) --target ostd_fuzzers
-	tests/fuzz/run_fuzzers.sh $(FUZZ_BUILD) $(FUZZ_SECONDS) "$(FUZZ_RUNS)" $(FUZZ_TARGETS)
+	FUZZ_SEED=$(FUZZ_SEED) tests/fuzz/run_fuzzers.sh $(FUZZ_BUILD) $(FUZZ_SECONDS) "$(FUZZ_RUNS)" \
+	  $(FUZZ_TARGETS)
 
 # The daemon on the simulated headset with the offscreen display: prints its status
 # line every second and leaves the microdisplay picture in $(PNG).

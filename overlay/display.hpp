@@ -25,6 +25,9 @@ class Display {
   // The picture last drawn, as 8-bit RGBA, top row first (reads back from the GPU).
   virtual cv::Mat read_pixels() = 0;
   virtual std::string describe() const = 0;
+  // Empty while what present() shows reaches the wearer's eye; otherwise why it does not
+  // (a connector unplugged). The picture is still drawn, and shown again once it is back.
+  virtual std::string output_problem() const { return {}; }
 };
 
 // Back-end "offscreen": Mesa's surfaceless EGL platform with a framebuffer object, so it
@@ -43,6 +46,9 @@ struct DrmOptions {
 // (the picture then sits in its top left), and checks the configuration with a test-only
 // commit before the first frame. present() waits for the page flip and returns its
 // CLOCK_MONOTONIC timestamp. Throws ostd::Error naming the cards and connectors it saw.
+// A connector that goes away later (a cable pulled) is not an error: present() stops
+// committing, output_problem() says so, and when the connector is back its mode is chosen
+// again and set with a full modeset.
 std::unique_ptr<Display> open_drm_display(const DrmOptions& options, int width, int height);
 
 }  // namespace ostd::overlay

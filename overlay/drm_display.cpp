@@ -105,6 +105,7 @@ class DrmDisplay final : public Display {
 
   int64_t present() override {
     make_current();
+    if (!connector_present()) return monotonic_us();
     // The picture 1:1 into the top left of the scanout buffer, the rest black. GL's rows
     // count from the bottom, so the top left is at mode height − picture height.
     glBindFramebuffer(GL_READ_FRAMEBUFFER, picture_.framebuffer());
@@ -120,8 +121,15 @@ class DrmDisplay final : public Display {
     }
     gbm_bo* next = gbm_surface_lock_front_buffer(gbm_surface_);
     if (next == nullptr) throw Error("drm display: gbm_surface_lock_front_buffer failed");
-    const uint32_t fb = framebuffer_of(next);
-    const int64_t shown = commit(fb);
+    int64_t shown = 0;
+    try {
+      shown = commit(framebuffer_of(next));
+    } catch (const Error&) {
+      gbm_surface_release_buffer(gbm_surface_, next);
+      // Unplugged between the check and the commit: not an error, as above.
+      if (!connector_present()) return monotonic_us();
+      throw;
+    }
     // The previous buffer is off screen now: GBM may hand it out for drawing again.
     if (front_ != nullptr) gbm_surface_release_buffer(gbm_surface_, front_);
     front_ = next;
@@ -141,10 +149,50 @@ class DrmDisplay final : public Display {
         << renderer_ << "), picture " << width_ << "x" << height_ << " at its top left, "
         << (monotonic_flips_ ? "flip timestamps" : "commit times") << ", " << frames_
         << " frames presented";
+    if (reconnects_ > 0) out << ", connector back " << reconnects_ << " times";
     return out.str();
   }
 
+  std::string output_problem() const override { return problem_; }
+
  private:
+  // Whether the connector is there to commit to, from the kernel's last probe (no new
+  // probe: that can take a DDC read's time; hot-plug interrupts and the kernel's own
+  // polling keep the state current). When it comes back, its mode is chosen again, and
+  // the next commit is a full modeset, as after a cable was pulled the sink may have been
+  // reset or be another one.
+  bool connector_present() {
+    drmModeConnector* c = drmModeGetConnectorCurrent(fd_, connector_id_);
+    const bool connected =
+        c != nullptr && c->connection == DRM_MODE_CONNECTED && c->count_modes > 0;
+    if (!connected) {
+      problem_ = "connector " + connector_ + " on " + card_ +
+                 " is disconnected; the picture is shown again when it is back";
+    } else if (!problem_.empty()) {
+      const drmModeModeInfo before = mode_;
+      if (!pick_mode(*c)) {
+        problem_ = "connector " + connector_ + " is back but offers no mode of at least " +
+                   std::to_string(width_) + "x" + std::to_string(height_);
+      } else {
+        if (mode_.hdisplay != before.hdisplay || mode_.vdisplay != before.vdisplay) {
+          make_scanout_surface();
+        }
+        if (mode_blob_ != 0) drmModeDestroyPropertyBlob(fd_, mode_blob_);
+        mode_blob_ = 0;
+        if (drmModeCreatePropertyBlob(fd_, &mode_, sizeof mode_, &mode_blob_) != 0) {
+          drmModeFreeConnector(c);
+          throw Error("drm display: cannot make the mode blob: " +
+                      std::string(std::strerror(errno)));
+        }
+        mode_set_ = false;
+        problem_.clear();
+        ++reconnects_;
+      }
+    }
+    drmModeFreeConnector(c);
+    return problem_.empty();
+  }
+
   // The card: by driver name when one is asked for, else the first that has the
   // connector; never by its number, which moves between boards and kernels.
   void open_kms() {
@@ -294,12 +342,35 @@ class DrmDisplay final : public Display {
     if (plane_id_ == 0) throw Error("drm display: no primary plane for " + connector_);
   }
 
-  void open_egl() {
-    gbm_ = gbm_create_device(fd_);
-    if (gbm_ == nullptr) throw Error("drm display: gbm_create_device failed on " + card_);
+  // The GBM surface of the mode's size and its EGL window surface, made current; an
+  // earlier pair (of another mode) is let go first. The context, and with it every
+  // texture and buffer of the renderer, stays.
+  void make_scanout_surface() {
+    if (surface_ != EGL_NO_SURFACE) {
+      eglMakeCurrent(egl_, EGL_NO_SURFACE, EGL_NO_SURFACE, context_);
+      eglDestroySurface(egl_, surface_);
+      surface_ = EGL_NO_SURFACE;
+    }
+    if (front_ != nullptr) gbm_surface_release_buffer(gbm_surface_, front_);
+    front_ = nullptr;
+    if (gbm_surface_ != nullptr) gbm_surface_destroy(gbm_surface_);
     gbm_surface_ = gbm_surface_create(gbm_, mode_.hdisplay, mode_.vdisplay, GBM_FORMAT_XRGB8888,
                                       GBM_BO_USE_SCANOUT | GBM_BO_USE_RENDERING);
     if (gbm_surface_ == nullptr) throw Error("drm display: gbm_surface_create failed");
+    if (context_ == EGL_NO_CONTEXT) return;  // open_egl() makes the window surface
+    surface_ = eglCreateWindowSurface(egl_, config_,
+                                      reinterpret_cast<EGLNativeWindowType>(gbm_surface_), nullptr);
+    if (surface_ == EGL_NO_SURFACE) {
+      throw Error("drm display: " + egl_failure("eglCreateWindowSurface"));
+    }
+    if (eglMakeCurrent(egl_, surface_, surface_, context_) != EGL_TRUE) {
+      throw Error("drm display: " + egl_failure("eglMakeCurrent"));
+    }
+  }
+
+  void open_egl() {
+    gbm_ = gbm_create_device(fd_);
+    if (gbm_ == nullptr) throw Error("drm display: gbm_create_device failed on " + card_);
     auto get_platform_display = reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(
         eglGetProcAddress("eglGetPlatformDisplayEXT"));
     if (get_platform_display == nullptr) throw Error("drm display: no eglGetPlatformDisplayEXT");
@@ -326,27 +397,19 @@ class DrmDisplay final : public Display {
     eglChooseConfig(egl_, attributes, nullptr, 0, &count);
     std::vector<EGLConfig> configs(static_cast<size_t>(std::max(count, 0)));
     eglChooseConfig(egl_, attributes, configs.data(), count, &count);
-    EGLConfig config = nullptr;
     for (EGLConfig c : configs) {
       EGLint visual = 0;
       if (eglGetConfigAttrib(egl_, c, EGL_NATIVE_VISUAL_ID, &visual) &&
           static_cast<uint32_t>(visual) == GBM_FORMAT_XRGB8888) {
-        config = c;
+        config_ = c;
         break;
       }
     }
-    if (config == nullptr) throw Error("drm display: no GL ES 3 config for XRGB8888 scanout");
+    if (config_ == nullptr) throw Error("drm display: no GL ES 3 config for XRGB8888 scanout");
     const EGLint context_attributes[] = {EGL_CONTEXT_CLIENT_VERSION, 3, EGL_NONE};
-    context_ = eglCreateContext(egl_, config, EGL_NO_CONTEXT, context_attributes);
+    context_ = eglCreateContext(egl_, config_, EGL_NO_CONTEXT, context_attributes);
     if (context_ == EGL_NO_CONTEXT) throw Error("drm display: " + egl_failure("eglCreateContext"));
-    surface_ = eglCreateWindowSurface(egl_, config,
-                                      reinterpret_cast<EGLNativeWindowType>(gbm_surface_), nullptr);
-    if (surface_ == EGL_NO_SURFACE) {
-      throw Error("drm display: " + egl_failure("eglCreateWindowSurface"));
-    }
-    if (eglMakeCurrent(egl_, surface_, surface_, context_) != EGL_TRUE) {
-      throw Error("drm display: " + egl_failure("eglMakeCurrent"));
-    }
+    make_scanout_surface();
     const auto* renderer = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
     renderer_ = renderer != nullptr ? renderer : "unknown renderer";
     picture_.create(width_, height_, "drm display", renderer_);
@@ -471,11 +534,14 @@ class DrmDisplay final : public Display {
   EGLDisplay egl_ = EGL_NO_DISPLAY;
   EGLContext context_ = EGL_NO_CONTEXT;
   EGLSurface surface_ = EGL_NO_SURFACE;
+  EGLConfig config_ = nullptr;
   PictureBuffer picture_;
   std::string renderer_;
   bool flipped_ = false;
   int64_t flip_us_ = 0;
   int64_t frames_ = 0;
+  std::string problem_;  // why the picture does not reach the connector; "" when it does
+  int reconnects_ = 0;
 };
 
 }  // namespace

@@ -159,6 +159,19 @@ void adjust_quality(RenderQuality& quality, overlay::VolumeRenderer& scan, int64
   }
 }
 
+// The journal hears when the picture stops reaching the display, and when it is back; the
+// loop goes on either way (tracking, buttons, reloads), so nothing waits for the cable.
+void note_output(const overlay::Display& display, std::ostream* status, std::string& last) {
+  std::string problem = display.output_problem();
+  if (problem == last) return;
+  if (status != nullptr) {
+    *status << "ostd: display: "
+            << (problem.empty() ? "the picture is shown again: " + display.describe() : problem)
+            << std::endl;
+  }
+  last = std::move(problem);
+}
+
 }  // namespace
 
 LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker& initial_tracker,
@@ -193,6 +206,7 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     quality.emplace(QualityLevel{scan->resolution_scale(), scan->step_voxels()},
                     options.scan_budget_us);
   }
+  std::string output_problem;  // the display's, as last told to the journal
   display.make_current();
   while (!stop.load(std::memory_order_relaxed)) {
     if (options.frames > 0 && summary.frames >= static_cast<uint64_t>(options.frames)) break;
@@ -234,6 +248,7 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
       down.message = no_camera_text(*frame->down);
       renderer.draw(down);
       display.present();
+      note_output(display, options.status, output_problem);
       ++summary.no_camera;
       if (!options.png.empty() && options.png_every > 0 &&
           summary.no_camera % static_cast<uint64_t>(options.png_every) == 0) {
@@ -294,18 +309,22 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     stages.render.add(t_present - t_render);
     const int64_t t_shown = display.present();
     const int64_t t_presented = monotonic_us();
-    stages.present.add(t_presented - t_present);
-    if (quality && drawn)
-      adjust_quality(*quality, *renderer.volume(), t_presented - t_render, options.status,
-                     floor_logged);
-
-    const int64_t latency = t_shown - frame->t_capture_us;
-    stages.latency.add(latency);
-    histogram->add(latency);
-    latency_estimate_us =
-        summary.frames == 0
-            ? static_cast<double>(latency)
-            : latency_estimate_us + kLatencyWeight * (latency - latency_estimate_us);
+    note_output(display, options.status, output_problem);
+    if (output_problem.empty()) {
+      stages.present.add(t_presented - t_present);
+      if (quality && drawn)
+        adjust_quality(*quality, *renderer.volume(), t_presented - t_render, options.status,
+                       floor_logged);
+      const int64_t latency = t_shown - frame->t_capture_us;
+      stages.latency.add(latency);
+      histogram->add(latency);
+      latency_estimate_us =
+          latency_estimate_us == 0
+              ? static_cast<double>(latency)
+              : latency_estimate_us + kLatencyWeight * (latency - latency_estimate_us);
+    } else {
+      ++summary.not_shown;
+    }
 
     ++summary.frames;
     ++interval.frames;

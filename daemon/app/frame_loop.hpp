@@ -61,6 +61,9 @@ struct LoopSummary {
   uint64_t rejected = 0;
   uint64_t dropped = 0;    // frames the source skipped to stay on the newest one
   uint64_t no_camera = 0;  // pictures drawn in the "no camera" state (not in frames)
+  // Pictures drawn while the display's output was gone (overlay::Display::output_problem):
+  // counted in frames, but not in the latency, as they were never on screen.
+  uint64_t not_shown = 0;
   int64_t latency_p50_us = 0;
   int64_t latency_p99_us = 0;
   double seconds = 0.0;

@@ -8,7 +8,11 @@
 # over 10 s, more than 2 GiB of memory, a broken rule of fuzz_targets.hpp) is saved under
 # BUILD/fuzz-findings/. Exit status 1 when any target has a finding.
 #
-# usage: run_fuzzers.sh BUILD SECONDS [RUNS] [TARGET...]
+# With FUZZ_SEED set (and RUNS given, reached before SECONDS), a run is repeatable: the
+# same seed on the same corpus tries the same inputs, on any machine. CI runs it so, from
+# the seeds alone, so that its result is the commit's, not the luck of the draw.
+#
+# usage: [FUZZ_SEED=N] run_fuzzers.sh BUILD SECONDS [RUNS] [TARGET...]
 set -uo pipefail
 build=$1
 seconds=$2
@@ -36,7 +40,8 @@ for t in "${targets[@]}"; do
   log=$logs/$t.log
   # -close_fd_mask=2: the decoders' own warnings (libpng, FFmpeg) would drown libFuzzer's
   # lines, which it writes to a copy of stderr it keeps.
-  "$build/bin/fuzz_$t" -max_total_time="$seconds" ${runs:+-runs=$runs} -timeout=10 \
+  "$build/bin/fuzz_$t" -max_total_time="$seconds" ${runs:+-runs=$runs} \
+    ${FUZZ_SEED:+-seed=$FUZZ_SEED} -timeout=10 \
     -rss_limit_mb=2048 -malloc_limit_mb=2048 -print_final_stats=1 -close_fd_mask=2 \
     -artifact_prefix="$findings/$t-" "${dirs[@]}" > "$log" 2>&1
   status=$?

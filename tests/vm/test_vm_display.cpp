@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "tests/e2e/ostd_process.hpp"
 #include "tests/vm/guest_support.hpp"
@@ -112,6 +113,48 @@ TEST_F(DrmDisplay, TheScreenShowsWhatTheOffscreenBackEndDrawsForTheSamePose) {
   cv::Mat rest = screen.clone();
   rest(cv::Rect(0, 0, want.cols, want.rows)).setTo(cv::Scalar(0, 0, 0));
   EXPECT_EQ(cv::countNonZero(rest.reshape(1)), 0);
+}
+
+// The connector's sysfs "status" forces it off and lets it be detected again, as a cable
+// pulled and pushed back: the kernel then reports it disconnected, sends a hot-plug event,
+// and reports it connected again. The daemon goes on through it, says so in the journal,
+// and sets the mode again when it is back: the screen shows the case again.
+TEST_F(DrmDisplay, AConnectorUnpluggedAndBackIsSurvivedAndShowsThePictureAgain) {
+  fs::path status;
+  for (const auto& e : fs::directory_iterator("/sys/class/drm")) {
+    if (e.path().filename().string().ends_with("-Virtual-1")) status = e.path() / "status";
+  }
+  ASSERT_FALSE(status.empty()) << "no Virtual-1 connector in /sys/class/drm";
+  test::BackgroundOstd ostd(
+      {"run", "--config",
+       config("drm", "[drm]\ndriver = \"virtio_gpu\"\nconnector = \"Virtual-1\"\n").string()},
+      dir_ / "stderr.txt");
+  size_t at = ostd.wait_for_stderr("ostd: [0-9.]+ fps", 240);
+  ASSERT_NE(at, std::string::npos) << ostd.err();
+
+  test::write_file(status, "off");
+  at = ostd.wait_for_stderr(
+      "ostd: display: connector Virtual-1 on /dev/dri/card[0-9] is disconnected; the picture "
+      "is shown again when it is back",
+      60, at);
+  ASSERT_NE(at, std::string::npos) << ostd.err();
+  // Still running: the frame loop goes on with the connector gone.
+  at = ostd.wait_for_stderr("ostd: [0-9.]+ fps", 60, at);
+  ASSERT_NE(at, std::string::npos) << ostd.err();
+
+  test::write_file(status, "detect");
+  at = ostd.wait_for_stderr(
+      "ostd: display: the picture is shown again: drm virtio_gpu .* connector back 1 times", 60,
+      at);
+  ASSERT_NE(at, std::string::npos) << ostd.err();
+  at = ostd.wait_for_stderr("ostd: [0-9.]+ fps", 60, at);
+  ASSERT_NE(at, std::string::npos) << ostd.err();
+  const cv::Mat screen = screendump("drm-back");
+  EXPECT_EQ(ostd.terminate(60), 0) << ostd.err();
+  ASSERT_FALSE(screen.empty()) << "no screendump from the host";
+  cv::Mat gray;
+  cv::cvtColor(screen, gray, cv::COLOR_BGR2GRAY);
+  EXPECT_GT(cv::countNonZero(gray), 2000) << "the case is on screen again";
 }
 
 TEST_F(DrmDisplay, AConnectorThatIsNotThereIsNamedWithTheOnesThatAre) {
