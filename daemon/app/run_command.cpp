@@ -52,6 +52,7 @@ int run_command(const RunArgs& args) {
                       : std::to_string(session.case_description.markers.size()) +
                             " markers in a layout")
               << ") | display " << p.display->describe() << std::endl;
+    std::cerr << "ostd: devices: " << p.devices.describe() << std::endl;
 
     install_stop_handlers();
     const LoopSummary s = service.run(pipeline, g_stop);

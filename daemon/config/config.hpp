@@ -148,6 +148,11 @@ struct BrightnessConfig {
   // "none": the overlay's intensity; "auto": the one device of /sys/class/backlight if
   // there is exactly one, else the overlay; or the name of a device there.
   std::string backlight = "none";
+  // A PWM channel driving the microdisplay's illumination, "CHIP:CHANNEL": CHIP the PWM
+  // controller's device name (e.g. "fe20c000.pwm", "1-0040"; its pwmchipN number moves
+  // between boots) or "pwmchipN"; "" = none. Exclusive with `backlight`.
+  std::string pwm;
+  int64_t pwm_period_ns = 1000000;  // of the PWM channel: 1 kHz
   // Where the level is kept across restarts; "" = $STATE_DIRECTORY (systemd's
   // StateDirectory=) when set, else it is not kept.
   std::filesystem::path state_dir;

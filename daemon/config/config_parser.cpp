@@ -347,6 +347,35 @@ void read_brightness(Checker& c, TableReader t, BrightnessConfig& brightness) {
     }
     set(brightness.backlight, s);
   });
+  t.field("pwm", [&](const toml::node& n, const std::string& key) {
+    constexpr std::string_view kWhat =
+        "\"CHIP:CHANNEL\", CHIP a PWM controller's device name (e.g. \"fe20c000.pwm\") or "
+        "pwmchipN, CHANNEL its channel number (\"\" = none)";
+    const auto s = c.string(n, key, kWhat);
+    if (!s) return;
+    const std::size_t colon = s->rfind(':');
+    const std::string chip = colon == std::string::npos ? "" : s->substr(0, colon);
+    const std::string channel = colon == std::string::npos ? "" : s->substr(colon + 1);
+    const bool ok = s->empty() || (!chip.empty() && chip.find('/') == std::string::npos &&
+                                   !channel.empty() && channel.size() <= 4 &&
+                                   channel.find_first_not_of("0123456789") == std::string::npos);
+    if (!ok) {
+      c.expected(n, key, kWhat);
+      return;
+    }
+    if (!s->empty() && brightness.backlight != "none") {
+      c.report(line_of(n), key,
+               "a PWM channel and a backlight (brightness.backlight = \"" + brightness.backlight +
+                   "\") cannot both be the light; set one of them");
+      return;
+    }
+    set(brightness.pwm, s);
+  });
+  t.field("pwm_period_ns", [&](const toml::node& n, const std::string& key) {
+    // 1 µs to 1 s: more than LED drivers' dimming inputs take; the controller refuses what
+    // it cannot make, and the daemon says so.
+    set(brightness.pwm_period_ns, c.integer(n, key, from_to(1000, 1000000000)));
+  });
   t.field("state_dir", [&](const toml::node& n, const std::string& key) {
     // Kept as written: an absolute folder of the box (a relative one would depend on the
     // daemon's working directory).

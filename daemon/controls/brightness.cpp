@@ -27,10 +27,31 @@ std::optional<long> read_number(const fs::path& file) {
   return std::nullopt;
 }
 
+// A sysfs attribute written in one write(2), as the kernel takes it; "" when it took it,
+// else why not (the driver's errno: EINVAL for a period the controller cannot make).
+std::string write_attribute(const fs::path& file, const std::string& value) {
+  // O_TRUNC as a shell's ">" does: sysfs ignores it, a plain file (a test's) needs it.
+  const int fd = ::open(file.c_str(), O_WRONLY | O_TRUNC | O_CLOEXEC);
+  if (fd < 0) return std::strerror(errno);
+  const bool ok = ::write(fd, value.data(), value.size()) == static_cast<ssize_t>(value.size());
+  const int e = errno;
+  ::close(fd);
+  return ok ? std::string() : std::strerror(e);
+}
+
+// What a PWM controller is called in the config: its device's name, which stays (the
+// pwmchipN number does not).
+std::string pwm_device_name(const fs::path& chip) {
+  std::error_code ec;
+  const fs::path device = fs::read_symlink(chip / "device", ec);
+  return ec ? std::string() : device.filename().string();
+}
+
 }  // namespace
 
 Brightness::Brightness(const config::BrightnessConfig& config, double initial_share,
-                       std::ostream& log, const fs::path& backlight_class)
+                       std::ostream& log, const fs::path& backlight_class,
+                       const fs::path& pwm_class)
     : steps_(config.steps), log_(log) {
   level_ = std::clamp(static_cast<int>(std::lround(initial_share * steps_)), 1, steps_);
   share_ = std::clamp(initial_share, 0.0, 1.0);
@@ -66,6 +87,8 @@ Brightness::Brightness(const config::BrightnessConfig& config, double initial_sh
       max_brightness_ = *max;
     }
   }
+
+  if (!config.pwm.empty()) open_pwm(config, pwm_class);
 
   // The kept level, written as "level/steps" so that a change of steps keeps the share.
   fs::path dir = config.state_dir;
@@ -113,11 +136,79 @@ void Brightness::set_level(int level) {
   save();
 }
 
+// The controller by its device's name (or pwmchipN), the channel exported if it is not
+// yet, its period set, and enabled at a duty cycle of 0; apply() then sets the duty cycle.
+void Brightness::open_pwm(const config::BrightnessConfig& config, const fs::path& pwm_class) {
+  const std::size_t colon = config.pwm.rfind(':');
+  const std::string name = config.pwm.substr(0, colon);
+  const std::string channel = config.pwm.substr(colon + 1);
+  std::error_code ec;
+  std::vector<std::string> seen;
+  fs::path chip;
+  for (const auto& entry : fs::directory_iterator(pwm_class, ec)) {
+    const std::string device = pwm_device_name(entry.path());
+    const std::optional<long> count = read_number(entry.path() / "npwm");
+    seen.push_back(entry.path().filename().string() + " (" + (device.empty() ? "?" : device) +
+                   ", " + (count ? std::to_string(*count) : "?") + " channels)");
+    if (entry.path().filename() == name || device == name) chip = entry.path();
+  }
+  const std::string where = "brightness.pwm = \"" + config.pwm + "\": ";
+  if (chip.empty()) {
+    std::string list;
+    for (const std::string& s : seen) list += (list.empty() ? "" : ", ") + s;
+    throw Error(where + "no PWM controller \"" + name + "\" in " + pwm_class.string() + " (" +
+                (list.empty() ? "none there" : list) + ")");
+  }
+  const std::optional<long> count = read_number(chip / "npwm");
+  if (!count || std::stol(channel) >= *count) {
+    throw Error(where + chip.string() + " has " + (count ? std::to_string(*count) : "no") +
+                " channels (0.." + (count ? std::to_string(*count - 1) : "?") + ")");
+  }
+  const fs::path dir = chip / ("pwm" + channel);
+  if (!fs::exists(dir, ec)) {
+    if (std::string e = write_attribute(chip / "export", channel); !e.empty()) {
+      throw Error(where + "cannot export channel " + channel + " of " + chip.string() + ": " + e);
+    }
+  }
+  if (!fs::exists(dir / "duty_cycle", ec)) {
+    throw Error(where + "channel " + channel + " of " + chip.string() +
+                " is not there after its export");
+  }
+  // The period first: a duty cycle in force longer than the new period makes the kernel
+  // refuse it, and then it goes in after a duty cycle of 0. Dark until apply().
+  const std::string period = std::to_string(config.pwm_period_ns);
+  std::string e = write_attribute(dir / "period", period);
+  if (!e.empty() && write_attribute(dir / "duty_cycle", "0").empty()) {
+    e = write_attribute(dir / "period", period);
+  }
+  if (!e.empty()) {
+    throw Error(where + "cannot set " + (dir / "period").string() + " to " + period + ": " + e +
+                " (a period the controller cannot make? set brightness.pwm_period_ns)");
+  }
+  for (const char* attribute : {"duty_cycle", "enable"}) {
+    const std::string value = attribute == std::string("enable") ? "1" : "0";
+    if (e = write_attribute(dir / attribute, value); !e.empty()) {
+      throw Error(where + "cannot set " + (dir / attribute).string() + " to " + value + ": " + e);
+    }
+  }
+  pwm_ = dir;
+  pwm_period_ns_ = config.pwm_period_ns;
+}
+
 double Brightness::overlay_intensity() const {
-  return backlight_ ? 1.0 : share_;
+  return backlight_ || pwm_ ? 1.0 : share_;
 }
 
 void Brightness::apply() {
+  if (pwm_) {
+    const long duty = std::lround(static_cast<double>(pwm_period_ns_) * share_);
+    if (std::string e = write_attribute(*pwm_ / "duty_cycle", std::to_string(duty)); !e.empty()) {
+      log_ << "ostd: brightness: cannot write " << (*pwm_ / "duty_cycle").string() << ": " << e
+           << "; using the overlay's intensity" << std::endl;
+      pwm_.reset();
+    }
+    return;
+  }
   if (!backlight_) return;
   const long value = std::lround(static_cast<double>(max_brightness_) * share_);
   std::ofstream out(*backlight_ / "brightness");
@@ -157,8 +248,9 @@ void Brightness::save() const {
 std::string Brightness::describe() const {
   std::ostringstream d;
   d << "brightness " << level_ << "/" << steps_ << " on "
-    << (backlight_ ? backlight_->string() + " (max " + std::to_string(max_brightness_) + ")"
-                   : std::string("the overlay's intensity"));
+    << (pwm_         ? pwm_->string() + " (period " + std::to_string(pwm_period_ns_) + " ns)"
+        : backlight_ ? backlight_->string() + " (max " + std::to_string(max_brightness_) + ")"
+                     : std::string("the overlay's intensity"));
   if (state_file_) d << ", kept in " << state_file_->string();
   return d.str();
 }

@@ -93,6 +93,17 @@ TEST(DeviceConfig, EachMistakeIsNamedWithItsLine) {
             std::vector<std::string>{"box.toml:2: brightness.backlight: expected a device name in "
                                      "/sys/class/backlight, not a path, got "
                                      "\"/sys/class/backlight/x\""});
+  EXPECT_EQ(problems("[brightness]\npwm = \"pwmchip0\"\n"),
+            std::vector<std::string>{
+                "box.toml:2: brightness.pwm: expected \"CHIP:CHANNEL\", CHIP a PWM controller's "
+                "device name (e.g. \"fe20c000.pwm\") or pwmchipN, CHANNEL its channel number "
+                "(\"\" = none), got \"pwmchip0\""});
+  EXPECT_EQ(problems("[brightness]\nbacklight = \"auto\"\npwm = \"1-0040:0\"\n"),
+            std::vector<std::string>{
+                "box.toml:3: brightness.pwm: a PWM channel and a backlight (brightness.backlight = "
+                "\"auto\") cannot both be the light; set one of them"});
+  EXPECT_EQ(problems("[brightness]\npwm_period_ns = 10\n").size(), 1u);
+  EXPECT_TRUE(problems("[brightness]\npwm = \"fe20c000.pwm:1\"\npwm_period_ns = 50000\n").empty());
   EXPECT_EQ(
       problems("[brightness]\nstate_dir = \"state\"\n"),
       std::vector<std::string>{"box.toml:2: brightness.state_dir: expected an absolute folder "

@@ -1,7 +1,8 @@
 // The brightness in steps: the overlay's intensity, the level kept across restarts, and
 // the backlight class's files. The kernel's own backlight (a real driver's sysfs device)
-// is in tests/vm/test_vm_buttons.cpp (`make vm-test`); here a folder laid out like
-// /sys/class/backlight stands in at that seam.
+// and PWM controller (pca9685 on i2c-stub, its registers read back) are in
+// tests/vm/test_vm_buttons.cpp (`make vm-test`); here folders laid out like
+// /sys/class/backlight and /sys/class/pwm stand in at that seam.
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -132,6 +133,81 @@ TEST_F(BrightnessTest, ANamedBacklightThatIsNotThereIsAnError) {
               std::string::npos)
         << e.what();
   }
+}
+
+// A controller laid out as the kernel's PWM class: pwmchipN with npwm, export and a
+// device link named as the config names it; the channel folder as an export makes it.
+fs::path add_pwm_chip(const fs::path& root, const std::string& chip, const std::string& device,
+                      int channels) {
+  const fs::path dir = root / "pwm" / chip;
+  fs::create_directories(root / "devices" / device);
+  fs::create_directories(dir);
+  fs::create_symlink(root / "devices" / device, dir / "device");
+  std::ofstream(dir / "npwm") << channels << "\n";
+  std::ofstream(dir / "export") << "";
+  return dir;
+}
+
+void add_pwm_channel(const fs::path& chip, int channel) {
+  const fs::path dir = chip / ("pwm" + std::to_string(channel));
+  fs::create_directories(dir);
+  for (const char* f : {"period", "duty_cycle", "enable"}) std::ofstream(dir / f) << "0\n";
+}
+
+TEST_F(BrightnessTest, WithAPwmChannelTheLevelSetsTheDutyCycleOfItsPeriod) {
+  const fs::path chip = add_pwm_chip(root_, "pwmchip3", "1-0040", 16);
+  add_pwm_channel(chip, 5);
+  config::BrightnessConfig c = config();
+  c.pwm = "1-0040:5";  // by the device's name, not the chip's number
+  c.pwm_period_ns = 200000;
+  Brightness b(c, 0.5, log_, root_ / "backlight", root_ / "pwm");
+  ASSERT_TRUE(b.pwm());
+  EXPECT_EQ(*b.pwm(), chip / "pwm5");
+  EXPECT_EQ(read(chip / "pwm5" / "period"), "200000");
+  EXPECT_EQ(read(chip / "pwm5" / "enable"), "1");
+  EXPECT_EQ(read(chip / "pwm5" / "duty_cycle"), "100000");
+  EXPECT_EQ(b.overlay_intensity(), 1.0) << "the light dims, not the overlay";
+  b.step(+2);
+  EXPECT_EQ(read(chip / "pwm5" / "duty_cycle"), "140000");
+  b.set_level(0);
+  EXPECT_EQ(read(chip / "pwm5" / "duty_cycle"), "0");
+  EXPECT_NE(b.describe().find("pwm5 (period 200000 ns)"), std::string::npos) << b.describe();
+}
+
+TEST_F(BrightnessTest, APwmControllerOrChannelThatIsNotThereIsNamedWithWhatIs) {
+  const fs::path chip = add_pwm_chip(root_, "pwmchip0", "fe20c000.pwm", 2);
+  config::BrightnessConfig c = config();
+  c.pwm = "1-0040:0";
+  try {
+    Brightness b(c, 1.0, log_, root_ / "backlight", root_ / "pwm");
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("brightness.pwm = \"1-0040:0\": no PWM controller "
+                                         "\"1-0040\" in " +
+                                         (root_ / "pwm").string() +
+                                         " (pwmchip0 (fe20c000.pwm, 2 channels))"),
+              std::string::npos)
+        << e.what();
+  }
+  c.pwm = "fe20c000.pwm:2";
+  try {
+    Brightness b(c, 1.0, log_, root_ / "backlight", root_ / "pwm");
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("has 2 channels (0..1)"), std::string::npos) << e.what();
+  }
+  // A channel the export did not make (here nothing makes it) is named too.
+  c.pwm = "pwmchip0:1";
+  try {
+    Brightness b(c, 1.0, log_, root_ / "backlight", root_ / "pwm");
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("channel 1 of " + chip.string() +
+                                         " is not there after its export"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_EQ(read(chip / "export"), "1") << "the channel was asked for";
 }
 
 }  // namespace

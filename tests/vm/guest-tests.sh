@@ -30,18 +30,20 @@ for name in BRIGHTNESS_UP BRIGHTNESS_DOWN RECALIBRATE; do
   n=$((n + 1))
 done
 echo 1 >"$sim/live" || die "gpio-sim live"
-step "binding a backlight: arcxcnn_bl (built by prepare-kernel.sh) on i2c-stub at 0x5a"
-kmod i2c-stub chip_addr=0x5a || die "modprobe i2c-stub"
+step "binding a backlight (arcxcnn_bl at 0x5a) and a PWM controller (pca9685 at 0x40), built by prepare-kernel.sh, on i2c-stub"
+kmod i2c-stub chip_addr=0x5a,0x40 || die "modprobe i2c-stub"
 kmod i2c-dev || die "modprobe i2c-dev"
 kmod arcxcnn_bl || die "modprobe arcxcnn_bl"
+kmod pwm-pca9685 || die "modprobe pwm-pca9685"
 for bus in /sys/bus/i2c/devices/i2c-*; do
   if [ "$(cat "$bus/name")" = "SMBus stub driver" ]; then
     echo "arc2c0608 0x5a" >"$bus/new_device" || die "instantiating the backlight on $bus"
+    echo "pca9685 0x40" >"$bus/new_device" || die "instantiating the PWM controller on $bus"
   fi
 done
 step "loading virtio-gpu (the display: KMS connector Virtual-1)"
 kmod virtio-gpu || die "modprobe virtio-gpu"
-ls -l /dev/dri/ /dev/video* /dev/gpiochip* /sys/class/backlight/ 2>&1
+ls -l /dev/dri/ /dev/video* /dev/gpiochip* /sys/class/backlight/ /sys/class/pwm/ 2>&1
 
 step "running the device tests"
 "$build/bin/test_vm_devices" --gtest_output="xml:$out/test_vm_devices.xml" --gtest_color=no \

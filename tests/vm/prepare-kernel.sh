@@ -40,7 +40,8 @@ kver="$abi-amd64"
 dir="$cache/$kver"
 # The recipe is part of the key: a change to this script or to the module sources'
 # patch rebuilds the folder instead of using what an older recipe made.
-recipe=$(cat "$0" "$here/gpio-sim.Kbuild" "$here/backlight.Kbuild" | sha256sum | cut -c1-16)
+recipe=$(cat "$0" "$here/gpio-sim.Kbuild" "$here/backlight.Kbuild" "$here/pwm.Kbuild" |
+  sha256sum | cut -c1-16)
 if [ -e "$dir/.ready-$recipe" ]; then
   echo "$dir"
   exit 0
@@ -78,11 +79,12 @@ headers="$dir/root/usr/src/linux-headers-$kver"
 sed -i "s#^include /usr/src/#include $dir/root/usr/src/#" "$headers/Makefile"
 
 # From the kernel source only the files of the modules Debian does not build.
-log "unpacking the gpio-sim and backlight sources from linux-source-6.12"
+log "unpacking the gpio-sim, backlight and PWM sources from linux-source-6.12"
 dpkg-deb --fsys-tarfile "$src_deb" | tar -xO --wildcards './usr/src/linux-source-6.12.tar.xz' |
   tar -xJ -C "$dir/src" --strip-components=1 \
     linux-source-6.12/drivers/gpio/gpio-sim.c linux-source-6.12/kernel/irq/irq_sim.c \
-    linux-source-6.12/drivers/video/backlight/arcxcnn_bl.c
+    linux-source-6.12/drivers/video/backlight/arcxcnn_bl.c \
+    linux-source-6.12/drivers/pwm/pwm-pca9685.c
 
 # gpio-sim needs the interrupt simulator, which Debian's kernel leaves out too; both go
 # into one module. irq_to_desc() is not exported to modules: generic_handle_irq_safe()
@@ -111,6 +113,16 @@ mv "$build/backlight.Kbuild" "$build/Kbuild"
 log "building arcxcnn_bl.ko"
 make -s -C "$headers" M="$build" CONFIG_DEBUG_INFO_BTF_MODULES= modules >&2
 cp "$build/arcxcnn_bl.ko" "$dir/root/lib/modules/$kver/extra/"
+
+# A PWM controller for the brightness on a PWM channel: the PCA9685 driver, unpatched, on
+# i2c-stub too (Debian's kernel builds no PWM driver that needs no real hardware).
+build="$dir/build/pwm"
+mkdir -p "$build"
+cp "$dir/src/drivers/pwm/pwm-pca9685.c" "$here/pwm.Kbuild" "$build/"
+mv "$build/pwm.Kbuild" "$build/Kbuild"
+log "building pwm-pca9685.ko"
+make -s -C "$headers" M="$build" CONFIG_DEBUG_INFO_BTF_MODULES= modules >&2
+cp "$build/pwm-pca9685.ko" "$dir/root/lib/modules/$kver/extra/"
 /usr/sbin/depmod -b "$dir/root" "$kver"
 
 touch "$dir/.ready-$recipe"
