@@ -188,7 +188,10 @@ void Brightness::open_pwm(const config::BrightnessConfig& config, const fs::path
   for (const char* attribute : {"duty_cycle", "enable"}) {
     const std::string value = attribute == std::string("enable") ? "1" : "0";
     if (e = write_attribute(dir / attribute, value); !e.empty()) {
-      throw Error(where + "cannot set " + (dir / attribute).string() + " to " + value + ": " + e);
+      std::string message = where;
+      message.append("cannot set ").append((dir / attribute).string());
+      message.append(" to ").append(value).append(": ").append(e);
+      throw Error(message);
     }
   }
   pwm_ = dir;

@@ -139,7 +139,7 @@ TEST_F(BrightnessTest, ANamedBacklightThatIsNotThereIsAnError) {
 // device link named as the config names it; the channel folder as an export makes it.
 fs::path add_pwm_chip(const fs::path& root, const std::string& chip, const std::string& device,
                       int channels) {
-  const fs::path dir = root / "pwm" / chip;
+  fs::path dir = root / "pwm" / chip;
   fs::create_directories(root / "devices" / device);
   fs::create_directories(dir);
   fs::create_symlink(root / "devices" / device, dir / "device");
