@@ -40,7 +40,7 @@ FUZZ_TARGETS ?=
 ASAN_BUILD   ?= build-asan
 
 .PHONY: all build deps deps-backports deps-fuzz test test-asan fuzz run bench example-ct lint \
-        format clean deb vm-deps vm-test
+        format clean deb vm-deps vm-test image-deps image image-qemu-amd64 image-rpi4 image-test
 
 all: build
 
@@ -78,6 +78,48 @@ vm-deps:
 vm-test: deps vm-deps
 	$(MAKE) --no-print-directory build
 	OSTD_VM_CACHE=$(VM_CACHE) tests/vm/vm-test.sh $(BUILD) '$(VM_FILTER)'
+
+# The box's disk images (firmware/README.md): mmdebstrap from Debian's archive, partitions
+# made without loop devices, QEMU (no KVM) and OVMF for the test board, qemu-user for the
+# arm64 packages' scripts of the rpi4 image, Ansible for the classroom playbook. Downloads
+# are cached in $(IMAGE_CACHE), outside the work tree.
+IMAGE_DEPS := mmdebstrap qemu-system-x86 qemu-utils ovmf dosfstools mtools fdisk e2fsprogs \
+              openssh-client python3 ansible qemu-user-static binfmt-support arch-test
+IMAGE_CACHE ?= /var/cache/ostd-image
+IMAGE_DIR   := $(BUILD)/image
+# The SSH public key(s) that may log in to the box as admin (required by make image).
+AUTHORIZED_KEYS ?=
+# The arm64 ostd package for the rpi4 image; none yet: the image is then built without it.
+OSTD_DEB_ARM64 ?=
+image-deps:
+	$(call install_missing,$(IMAGE_DEPS),)
+	@firmware/binfmt.sh
+
+image: image-qemu-amd64 image-rpi4
+
+image-qemu-amd64: image-deps deb
+	@[ -n "$(AUTHORIZED_KEYS)" ] || { echo "make $@: give AUTHORIZED_KEYS=FILE, the SSH public key(s) that may log in (e.g. ~/.ssh/id_ed25519.pub)"; exit 2; }
+	mkdir -p $(IMAGE_DIR)
+	OSTD_IMAGE_CACHE=$(IMAGE_CACHE) firmware/build-image.sh qemu-amd64 $$(ls $(DEB_DIR)/ostd_*_amd64.deb) \
+	  $(AUTHORIZED_KEYS) $(IMAGE_DIR)/ostd-qemu-amd64.img
+
+image-rpi4: image-deps
+	@[ -n "$(AUTHORIZED_KEYS)" ] || { echo "make $@: give AUTHORIZED_KEYS=FILE, the SSH public key(s) that may log in (e.g. ~/.ssh/id_ed25519.pub)"; exit 2; }
+	mkdir -p $(IMAGE_DIR)
+	OSTD_IMAGE_CACHE=$(IMAGE_CACHE) firmware/build-image.sh rpi4 $(or $(OSTD_DEB_ARM64),none) \
+	  $(AUTHORIZED_KEYS) $(IMAGE_DIR)/ostd-rpi4.img
+	firmware/check-rpi4-image.sh $(IMAGE_DIR)/ostd-rpi4.img
+
+# Builds the qemu-amd64 image with a key of its own and checks the booted box from the
+# host (firmware/image-test.sh); the image and the boxes' logs are in $(IMAGE_DIR)/test.
+image-test: image-deps deb
+	$(MAKE) --no-print-directory build
+	mkdir -p $(IMAGE_DIR)/test
+	[ -f $(IMAGE_DIR)/test/key ] || ssh-keygen -q -t ed25519 -N '' -C ostd-image-test -f $(IMAGE_DIR)/test/key
+	OSTD_IMAGE_CACHE=$(IMAGE_CACHE) firmware/build-image.sh qemu-amd64 $$(ls $(DEB_DIR)/ostd_*_amd64.deb) \
+	  $(IMAGE_DIR)/test/key.pub $(IMAGE_DIR)/test/ostd-qemu-amd64.img
+	firmware/image-test.sh $(IMAGE_DIR)/test/ostd-qemu-amd64.img $(IMAGE_DIR)/test/key $(OSTD) \
+	  $(IMAGE_DIR)/test/run
 
 # The bookworm-backports source, and a pin of exactly $(BACKPORTS) to it (priority 500,
 # the same as bookworm's, so their newer version wins); written once.

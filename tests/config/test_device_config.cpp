@@ -103,7 +103,7 @@ TEST(DeviceConfig, EachMistakeIsNamedWithItsLine) {
 }
 
 TEST(BoardConfigs, EveryBoardsConfigIsValid) {
-  for (const char* board : {"qemu", "rpi4"}) {
+  for (const char* board : {"qemu", "qemu-amd64", "rpi4"}) {
     const std::filesystem::path file =
         std::filesystem::path(OSTD_SOURCE_DIR) / "board" / board / "ostd.toml";
     const Parsed<Config> p = parse_config_file(file);
