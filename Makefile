@@ -111,15 +111,16 @@ image-rpi4: image-deps
 	firmware/check-rpi4-image.sh $(IMAGE_DIR)/ostd-rpi4.img
 
 # Builds the qemu-amd64 image with a key of its own and checks the booted box from the
-# host (firmware/image-test.sh); the image and the boxes' logs are in $(IMAGE_DIR)/test.
+# host (firmware/image-test.sh), pushing with the package's own ostd (unpacked, as on a
+# laptop that installed it); the image and the boxes' logs are in $(IMAGE_DIR)/test.
 image-test: image-deps deb
-	$(MAKE) --no-print-directory build
-	mkdir -p $(IMAGE_DIR)/test
+	rm -rf $(IMAGE_DIR)/test/laptop && mkdir -p $(IMAGE_DIR)/test
+	dpkg-deb -x $$(ls $(DEB_DIR)/ostd_*_amd64.deb) $(IMAGE_DIR)/test/laptop
 	[ -f $(IMAGE_DIR)/test/key ] || ssh-keygen -q -t ed25519 -N '' -C ostd-image-test -f $(IMAGE_DIR)/test/key
 	OSTD_IMAGE_CACHE=$(IMAGE_CACHE) firmware/build-image.sh qemu-amd64 $$(ls $(DEB_DIR)/ostd_*_amd64.deb) \
 	  $(IMAGE_DIR)/test/key.pub $(IMAGE_DIR)/test/ostd-qemu-amd64.img
-	firmware/image-test.sh $(IMAGE_DIR)/test/ostd-qemu-amd64.img $(IMAGE_DIR)/test/key $(OSTD) \
-	  $(IMAGE_DIR)/test/run
+	firmware/image-test.sh $(IMAGE_DIR)/test/ostd-qemu-amd64.img $(IMAGE_DIR)/test/key \
+	  $(IMAGE_DIR)/test/laptop/usr/bin/ostd $(IMAGE_DIR)/test/run
 
 # The bookworm-backports source, and a pin of exactly $(BACKPORTS) to it (priority 500,
 # the same as bookworm's, so their newer version wins); written once.

@@ -28,3 +28,22 @@ board_boot_files() {
   [ -f "$root/boot/firmware/config.txt" ] || { echo "build-image: raspi-firmware wrote no config.txt" >&2; return 1; }
   cp -a "$root/boot/firmware/." "$boot/"
 }
+
+# raspi-firmware's settings as Debian's Raspberry Pi images set them (image-specs): the
+# root by its label, the serial console on the GPIO header's UART, and then its hook run
+# again so that cmdline.txt says so. The root is mounted read-only from the start ("ro";
+# fstab says so too, for after a kernel upgrade rewrote cmdline.txt).
+board_customize() {
+  local root=$1 kver
+  local conf=$root/etc/default/raspi-firmware
+  [ -f "$conf" ] || { echo "build-image: raspi-firmware left no $conf" >&2; return 1; }
+  if grep -q '^#\?ROOTPART=' "$conf"; then sed -i 's|^#\?ROOTPART=.*|ROOTPART=LABEL=RASPIROOT|' "$conf"
+  else echo 'ROOTPART=LABEL=RASPIROOT' >>"$conf"; fi
+  if grep -q '^#\?CONSOLES=' "$conf"; then sed -i 's|^#\?CONSOLES=.*|CONSOLES="ttyS1,115200"|' "$conf"
+  else echo 'CONSOLES="ttyS1,115200"' >>"$conf"; fi
+  kver=$(ls "$root/lib/modules" | sort -V | tail -1)
+  chroot "$root" /etc/kernel/postinst.d/z50-raspi-firmware "$kver"
+  sed -i -e 's/ rw / ro /' -e 's/ rw$/ ro/' "$root/boot/firmware/cmdline.txt"
+  # Debian's images drop cma=64M on the Pi 4, whose firmware sets the CMA area itself.
+  sed -i 's/cma=64M //' "$root/boot/firmware/cmdline.txt"
+}
