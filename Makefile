@@ -23,9 +23,11 @@ DEPS := build-essential cmake ninja-build pkg-config \
         libsystemd-dev libarchive-dev systemd-container openssh-server openssh-client \
         debhelper lintian fakeroot
 # From bookworm-backports, because bookworm's own are too old (libgpiod 1.6 has the v1
-# API). `make deps` adds the backports source and pins exactly these packages to it; a
-# package not listed here never comes from backports.
-BACKPORTS := libgpiod-dev libgpiod3
+# API; libcamera 0.0.3 predates the API of 0.3 that the libcamera: source uses, and its
+# IPA modules, which the vimc and Raspberry Pi pipelines load, come in libcamera-ipa).
+# `make deps` adds the backports source and pins exactly these packages to it; a package
+# not listed here never comes from backports.
+BACKPORTS := libgpiod-dev libgpiod3 libcamera-dev libcamera0.3 libcamera-ipa
 BACKPORTS_LIST := /etc/apt/sources.list.d/ostd-bookworm-backports.sources
 BACKPORTS_PIN  := /etc/apt/preferences.d/ostd-bookworm-backports
 
@@ -80,9 +82,9 @@ vm-test: deps vm-deps
 	OSTD_VM_CACHE=$(VM_CACHE) tests/vm/vm-test.sh $(BUILD) '$(VM_FILTER)'
 
 # The bookworm-backports source, and a pin of exactly $(BACKPORTS) to it (priority 500,
-# the same as bookworm's, so their newer version wins); written once.
+# the same as bookworm's, so their newer version wins); written again when the list changes.
 deps-backports:
-	@if [ ! -f $(BACKPORTS_LIST) ] || [ ! -f $(BACKPORTS_PIN) ]; then \
+	@if [ ! -f $(BACKPORTS_LIST) ] || ! grep -qx 'Package: $(BACKPORTS)' $(BACKPORTS_PIN) 2>/dev/null; then \
 	  echo "make deps: adding bookworm-backports for $(BACKPORTS)"; \
 	  if [ "$$(id -u)" -ne 0 ]; then SUDO=sudo; else SUDO=; fi; \
 	  printf '%s\n' 'Types: deb' 'URIs: http://deb.debian.org/debian' 'Suites: bookworm-backports' \

@@ -1,7 +1,7 @@
 #pragma once
 // The seam between the exposure loop (daemon/exposure) and a camera's exposure and gain:
-// V4L2 controls on a real camera, the simulator's exposure on sim:. Both controls are
-// taken as linear in the light they let through (twice the value, twice the signal),
+// V4L2 controls or libcamera controls on a real camera, the simulator's exposure on sim:. Both
+// controls are taken as linear in the light they let through (twice the value, twice the signal),
 // which exposure time is and most sensors' gain codes are near enough for a loop that
 // measures the result every frame.
 #include <optional>
@@ -12,7 +12,7 @@ namespace ostd::capture {
 struct ControlRange {
   double min = 0;
   double max = 0;
-  double step = 1;
+  double step = 1;   // 0: any value between min and max
   double value = 0;  // as last set or read
 };
 

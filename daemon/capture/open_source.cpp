@@ -3,6 +3,7 @@
 
 #include "daemon/capture/file_sources.hpp"
 #include "daemon/capture/frame_source.hpp"
+#include "daemon/capture/libcamera_source.hpp"
 #include "daemon/capture/reconnecting_source.hpp"
 #include "daemon/capture/sim_source.hpp"
 #include "daemon/capture/v4l2_source.hpp"
@@ -13,7 +14,7 @@ namespace ostd::capture {
 namespace {
 
 constexpr std::string_view kAcceptedForms =
-    "accepted forms: v4l2:/dev/videoN, images:DIR, video:FILE, sim:";
+    "accepted forms: v4l2:/dev/videoN, libcamera:[CAMERA], images:DIR, video:FILE, sim:";
 
 [[noreturn]] void bad_uri(const std::string& uri, const std::string& why) {
   throw Error("camera source \"" + uri + "\": " + why + "; " + std::string(kAcceptedForms));
@@ -28,6 +29,13 @@ std::unique_ptr<FrameSource> open_v4l2(const std::string& uri, const config::Cam
   return std::make_unique<V4l2Source>(device, cam, options);
 }
 
+// libcamera:, libcamera:INDEX or libcamera:ID (see parse_libcamera_camera).
+std::unique_ptr<FrameSource> open_libcamera(const std::string& uri, const config::CameraConfig& cam,
+                                            const LibcameraOptions& options) {
+  return std::make_unique<LibcameraSource>(std::string_view(uri).substr(uri.find(':') + 1), cam,
+                                           options);
+}
+
 }  // namespace
 
 std::unique_ptr<FrameSource> open_source(const std::string& uri, const config::CameraConfig& cam,
@@ -40,6 +48,7 @@ std::unique_ptr<FrameSource> open_source(const std::string& uri, const config::C
   const std::string rest = uri.substr(colon + 1);
 
   if (scheme == "v4l2") return open_v4l2(uri, cam, V4l2Options{});
+  if (scheme == "libcamera") return open_libcamera(uri, cam, LibcameraOptions{});
   if (scheme == "images") {
     if (rest.empty()) bad_uri(uri, "images: needs a directory");
     return std::make_unique<ImagesSource>(uri, rest, cam.loop);
@@ -64,6 +73,12 @@ std::unique_ptr<FrameSource> open_recovering_source(
     const std::function<void(FrameSource&)>& on_open) {
   // Only a device can come back; a recorded or simulated source that fails is an input
   // error, reported at once.
+  if (uri.starts_with("libcamera:")) {
+    LibcameraOptions libcamera;
+    libcamera.timeout_ms = options.frame_timeout_ms;
+    return std::make_unique<ReconnectingSource>(
+        uri, [=] { return open_libcamera(uri, cam, libcamera); }, options, log, on_open);
+  }
   if (!uri.starts_with("v4l2:")) {
     std::unique_ptr<FrameSource> source = open_source(uri, cam, sim, tracking, layout);
     if (on_open) on_open(*source);

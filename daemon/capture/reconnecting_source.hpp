@@ -1,5 +1,5 @@
 #pragma once
-// A live camera that may go away: wraps the source of a device (v4l2:) so that a camera
+// A live camera that may go away: wraps the source of a device (v4l2:, libcamera:) so that a camera
 // that disappears, stops delivering or refuses its format never ends the daemon. While
 // it is down, next() hands out frames without a picture that say why (Frame::down), a
 // few times a second, so the frame loop keeps showing the "no camera" state; meanwhile
@@ -25,7 +25,7 @@ struct ReconnectOptions {
   double first_interval_s = 0.5;  // wait before the first attempt, doubled each time
   double max_interval_s = 5.0;    // up to this
   double down_frame_s = 0.1;      // how often next() returns a frame-less frame meanwhile
-  int frame_timeout_ms = 0;       // open_recovering_source: V4l2Options::timeout_ms
+  int frame_timeout_ms = 0;       // open_recovering_source: the device source's timeout_ms
 };
 
 class ReconnectingSource final : public FrameSource {
@@ -75,7 +75,7 @@ class ReconnectingSource final : public FrameSource {
   uint64_t sequence_ = 0;  // of the frames handed out, down or not
 };
 
-// The daemon's camera: open_source(), with a device (v4l2:) wrapped in a
+// The daemon's camera: open_source(), with a device (v4l2:, libcamera:) wrapped in a
 // ReconnectingSource so that losing it never ends the daemon. `on_open` is called with
 // every source opened (the recorded and simulated ones too). Defined in open_source.cpp,
 // the one place that knows the URI schemes.

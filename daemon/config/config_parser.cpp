@@ -14,8 +14,8 @@ using namespace toml_check;  // NOLINT(google-build-using-namespace): this file'
 namespace {
 
 // Tables of allowed values. Each is the single place to extend when a back-end arrives.
-constexpr auto kPixelFormats =
-    std::to_array<std::string_view>({"YUYV", "UYVY", "GREY", "NV12", "YU12", "MJPEG"});
+constexpr auto kPixelFormats = std::to_array<std::string_view>(
+    {"YUYV", "UYVY", "GREY", "NV12", "YU12", "MJPEG", "RGB888", "BGR888"});
 constexpr auto kDisplayBackends = std::to_array<std::string_view>({"offscreen", "drm"});
 constexpr auto kSimPaths = std::to_array<std::string_view>({"xy-table", "static"});
 
@@ -50,6 +50,8 @@ std::string camera_source_problem(std::string_view uri) {
     if (device.starts_with("/dev/") && device.size() > 5) return {};
     return "v4l2: needs a device path under /dev/, e.g. v4l2:/dev/video0";
   }
+  // libcamera:, libcamera:INDEX or libcamera:ID: any text names a camera by its id.
+  if (uri.starts_with("libcamera:")) return {};
   if (uri.starts_with("images:"))
     return after("images:").empty() ? "images: needs a folder, e.g. images:frames" : "";
   if (uri.starts_with("video:"))

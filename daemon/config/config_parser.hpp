@@ -39,7 +39,7 @@ Parsed<Config> parse_config_text(std::string_view text,
 // say when it opens it, since a camera may be plugged in later.
 std::string camera_source_problem(std::string_view uri);
 inline constexpr std::string_view kCameraSourceForms =
-    "sim:, v4l2:/dev/videoN, images:DIR or video:FILE";
+    "sim:, v4l2:/dev/videoN, libcamera:[CAMERA], images:DIR or video:FILE";
 
 // Every key parse_config_file accepts, tables included, as full keys in file order:
 // "calibration", "case", "camera", "camera.source", ... The shipped config/ostd.toml

@@ -20,7 +20,8 @@ std::string open_error(const std::string& uri) {
 }
 
 void expect_lists_forms(const std::string& msg) {
-  for (const char* form : {"v4l2:/dev/videoN", "images:DIR", "video:FILE", "sim:"}) {
+  for (const char* form :
+       {"v4l2:/dev/videoN", "libcamera:[CAMERA]", "images:DIR", "video:FILE", "sim:"}) {
     EXPECT_NE(msg.find(form), std::string::npos) << form << " missing from: " << msg;
   }
 }

@@ -343,7 +343,7 @@ TEST(ConfigErrors, BadEnumListsTheAllowedValues) {
   EXPECT_EQ(
       only_problem("[camera]\npixel_format = \"yuyv\"\n"),
       "test.toml:2: camera.pixel_format: expected one of YUYV, UYVY, GREY, NV12, YU12, MJPEG, "
-      "got \"yuyv\" "
+      "RGB888, BGR888, got \"yuyv\" "
       "(did you mean \"YUYV\"?)");
   EXPECT_EQ(only_problem("[display]\nbackend = \"wayland\"\n"),
             "test.toml:2: display.backend: expected one of offscreen, drm, got \"wayland\"");
@@ -595,6 +595,11 @@ TEST(CameraSourceProblem, IsTheCheckOfCameraSource) {
   EXPECT_EQ(camera_source_problem("images:frames"), "");
   EXPECT_EQ(camera_source_problem(""), "unknown scheme");
   EXPECT_EQ(camera_source_problem("video:"), "video: needs a file, e.g. video:run.mp4");
+  // libcamera: alone is the first camera; after the colon an index or a camera's id.
+  EXPECT_EQ(camera_source_problem("libcamera:"), "");
+  EXPECT_EQ(camera_source_problem("libcamera:1"), "");
+  EXPECT_EQ(camera_source_problem("libcamera:/base/soc/i2c0mux/i2c@1/imx708@1a"), "");
+  EXPECT_EQ(camera_source_problem("libcamera"), "unknown scheme");
 }
 
 // ---- the pieces ----------------------------------------------------------------------

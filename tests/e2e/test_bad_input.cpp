@@ -193,7 +193,8 @@ TEST_F(BadInput, AnEmptyInputIsRefusedNotReplacedByTheConfigsSource) {
     const ProcessResult r =
         run_ostd({command, "--config", cfg.string(), "--input", "", "--frames", "1"});
     EXPECT_EQ(r.status, 1) << command << ": " << r.err;
-    EXPECT_NE(r.err.find("--input: expected sim:, v4l2:/dev/videoN, images:DIR or video:FILE, got "
+    EXPECT_NE(r.err.find("--input: expected sim:, v4l2:/dev/videoN, libcamera:[CAMERA], images:DIR "
+                         "or video:FILE, got "
                          "\"\" (unknown scheme)"),
               std::string::npos)
         << command << ": " << r.err;

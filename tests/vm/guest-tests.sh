@@ -15,6 +15,11 @@ die() { echo "ostd-vm: FAILED: $*"; exit 1; }
 step "loading vivid (instance 0 single-planar, 1 multi-planar; video capture and output each)"
 kmod vivid n_devs=2 multiplanar=1,2 node_types=0x101,0x101 || die "modprobe vivid"
 
+step "loading vimc (built by prepare-kernel.sh): a media-controller camera for libcamera"
+kmod vimc || die "modprobe vimc"
+# test_vm_libcamera reloads it.
+export OSTD_VM_KERNEL_ROOT="$kroot"
+
 step "making a gpio-sim chip with the board's button lines (board/qemu/ostd.toml)"
 kmod configfs || die "modprobe configfs"
 grep -q configfs /proc/mounts || mount -t configfs configfs /sys/kernel/config || die "configfs"

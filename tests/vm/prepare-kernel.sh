@@ -46,7 +46,7 @@ if [ -e "$dir/.ready-$recipe" ]; then
   exit 0
 fi
 
-log "preparing kernel $kver in $dir (once per version: downloads ~280 MB, builds gpio-sim)"
+log "preparing kernel $kver in $dir (once per version: downloads ~280 MB, builds gpio-sim, arcxcnn_bl and vimc)"
 rm -rf "$dir"
 mkdir -p "$dir/root" "$dir/src"
 
@@ -78,11 +78,12 @@ headers="$dir/root/usr/src/linux-headers-$kver"
 sed -i "s#^include /usr/src/#include $dir/root/usr/src/#" "$headers/Makefile"
 
 # From the kernel source only the files of the modules Debian does not build.
-log "unpacking the gpio-sim and backlight sources from linux-source-6.12"
+log "unpacking the gpio-sim, backlight and vimc sources from linux-source-6.12"
 dpkg-deb --fsys-tarfile "$src_deb" | tar -xO --wildcards './usr/src/linux-source-6.12.tar.xz' |
   tar -xJ -C "$dir/src" --strip-components=1 \
     linux-source-6.12/drivers/gpio/gpio-sim.c linux-source-6.12/kernel/irq/irq_sim.c \
-    linux-source-6.12/drivers/video/backlight/arcxcnn_bl.c
+    linux-source-6.12/drivers/video/backlight/arcxcnn_bl.c \
+    linux-source-6.12/drivers/media/test-drivers/vimc
 
 # gpio-sim needs the interrupt simulator, which Debian's kernel leaves out too; both go
 # into one module. irq_to_desc() is not exported to modules: generic_handle_irq_safe()
@@ -111,6 +112,15 @@ mv "$build/backlight.Kbuild" "$build/Kbuild"
 log "building arcxcnn_bl.ko"
 make -s -C "$headers" M="$build" CONFIG_DEBUG_INFO_BTF_MODULES= modules >&2
 cp "$build/arcxcnn_bl.ko" "$dir/root/lib/modules/$kver/extra/"
+# A camera for the libcamera: source: the kernel's virtual media-controller camera vimc,
+# unpatched, with its own Makefile (CONFIG_VIDEO_VIMC is not set in Debian's kernel, but
+# everything it needs is: mc, videobuf2, v4l2-tpg). libcamera has a pipeline handler for it.
+build="$dir/build/vimc"
+mkdir -p "$build"
+cp "$dir/src/drivers/media/test-drivers/vimc/"*.[ch] "$dir/src/drivers/media/test-drivers/vimc/Makefile" "$build/"
+log "building vimc.ko"
+make -s -C "$headers" M="$build" CONFIG_VIDEO_VIMC=m CONFIG_DEBUG_INFO_BTF_MODULES= modules >&2
+cp "$build/vimc.ko" "$dir/root/lib/modules/$kver/extra/"
 /usr/sbin/depmod -b "$dir/root" "$kver"
 
 touch "$dir/.ready-$recipe"

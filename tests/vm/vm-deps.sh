@@ -10,6 +10,8 @@ packages=(
   kmod              # depmod on the host, modprobe -d in the guest
   cpio xz-utils     # packing the initramfs, unpacking Debian's .ko.xz and source tarball
   make gcc-12 libc6-dev  # the out-of-tree modules (gpio-sim), with the kernel's own compiler
+  udev              # udevd in the guest for the libcamera tests: libcamera's device
+                    # enumerator lists only the devices udev has initialised, as on the box
 )
 missing=()
 for p in "${packages[@]}"; do
