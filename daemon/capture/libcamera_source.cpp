@@ -10,9 +10,12 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <ctime>
 #include <deque>
+#include <filesystem>
+#include <iostream>
 #include <mutex>
 #include <utility>
 
@@ -107,13 +110,27 @@ std::string offered_sizes(const lc::StreamFormats& formats, const lc::PixelForma
   return "sizes from " + r.min.toString() + " to " + r.max.toString();
 }
 
+std::mutex manager_mutex;
+// Set when a camera had to be abandoned (see Impl::close): its CameraManager lives on, and
+// libcamera allows no second one in the process.
+bool manager_abandoned = false;
+
 // One CameraManager per process (libcamera allows no second), shared by the sources open
 // at a time and made again when none is: a new one enumerates the cameras afresh, which
-// is what reopening a lost camera needs.
+// is what reopening a camera that stalled needs.
 std::shared_ptr<lc::CameraManager> camera_manager() {
-  static std::mutex mutex;
   static std::weak_ptr<lc::CameraManager> current;
-  const std::lock_guard lock(mutex);
+  const std::lock_guard lock(manager_mutex);
+  if (manager_abandoned) {
+    // The abandoned manager still watches udev: when the camera comes back it registers
+    // it a second time and aborts the process. Exit first, for systemd to start ostd
+    // afresh, which then opens the camera as at boot.
+    std::cerr << "ostd: libcamera: a camera whose device went away while streaming cannot be "
+                 "released in a running process (libcamera 0.3 aborts on it); exiting for "
+                 "systemd to restart ostd"
+              << std::endl;
+    std::_Exit(EXIT_FAILURE);
+  }
   if (std::shared_ptr<lc::CameraManager> m = current.lock()) return m;
   auto m = std::make_shared<lc::CameraManager>();
   if (const int r = m->start(); r < 0) {
@@ -125,10 +142,31 @@ std::shared_ptr<lc::CameraManager> camera_manager() {
   return m;
 }
 
+// How often a wait for a frame looks whether the camera's device went away.
+constexpr std::chrono::milliseconds kGoneCheck{250};
+
 int64_t clock_us(clockid_t id) {
   timespec ts{};
   clock_gettime(id, &ts);
   return static_cast<int64_t>(ts.tv_sec) * 1000000 + ts.tv_nsec / 1000;
+}
+
+// Whether a device node this process holds open (libcamera's video, media and sub-device
+// nodes) has been removed: the kernel shows such a descriptor's link as "... (deleted)".
+// libcamera reports removal only for pipelines that support hot-plugging (UVC), so a CSI
+// or vimc camera whose driver went away is seen here, once it stopped delivering.
+bool a_device_node_went_away() {
+  std::error_code ec;
+  for (const auto& entry : std::filesystem::directory_iterator("/proc/self/fd", ec)) {
+    std::error_code link_ec;
+    const std::string target = std::filesystem::read_symlink(entry.path(), link_ec).string();
+    if (link_ec || !target.ends_with(" (deleted)")) continue;
+    if (target.starts_with("/dev/video") || target.starts_with("/dev/media") ||
+        target.starts_with("/dev/v4l-subdev")) {
+      return true;
+    }
+  }
+  return false;
 }
 
 std::string errno_text(int negative_errno) {
@@ -210,6 +248,7 @@ struct LibcameraSource::Impl {
   std::deque<lc::Request*> done;
   std::vector<int64_t> completed_us;  // CLOCK_MONOTONIC, by cookie
   bool disconnected = false;
+  bool stalled = false;  // the last next() ended in kNoFrames
 
   uint64_t sequence = 0;
   uint64_t stale = 0;
@@ -257,6 +296,7 @@ struct LibcameraSource::Impl {
   void configure(const config::CameraConfig& cam, const LibcameraOptions& options);
   void start();
   bool convert(lc::Request* request, Frame& out);
+  void abandon() noexcept;
   int64_t capture_time_us(lc::Request* request);
   void close() noexcept;
 };
@@ -479,9 +519,52 @@ bool LibcameraSource::Impl::convert(lc::Request* request, Frame& out) {
   return true;
 }
 
+// A running camera whose device went away, in a pipeline without hot-unplug, can be
+// neither stopped (libcamera 0.3 asserts that its requests completed, which they never
+// will) nor destroyed (its IPA's thread still runs: another assertion); either aborts the
+// process. What libcamera holds of it is left alive, so that the loss is reported like
+// any other (kDeviceGone, on the display and in the journal); the next attempt to open a
+// camera ends the process for systemd to restart it (camera_manager()).
+void LibcameraSource::Impl::abandon() noexcept {
+  camera->requestCompleted.disconnect(this);
+  camera->disconnected.disconnect(this);
+  struct Abandoned {
+    std::shared_ptr<lc::CameraManager> manager;
+    std::shared_ptr<lc::Camera> camera;
+    std::unique_ptr<lc::CameraConfiguration> config;
+    std::unique_ptr<lc::FrameBufferAllocator> allocator;
+    std::vector<std::unique_ptr<lc::Request>> requests;
+  };
+  {
+    const std::lock_guard lock(manager_mutex);
+    manager_abandoned = true;
+  }
+  // Never deleted, on purpose, not even at exit, where destroying it would abort as well.
+  static auto* const graveyard = new std::vector<Abandoned>();
+  graveyard->push_back(Abandoned{std::move(manager), std::move(camera), std::move(config),
+                                 std::move(allocator), std::move(requests)});
+  for (const Mapping& m : maps) ::munmap(m.base, m.length);
+  maps.clear();
+  controls.reset();
+  started = false;
+  acquired = false;
+}
+
 void LibcameraSource::Impl::close() noexcept {
   if (!camera) return;
   if (started) {
+    // A camera that libcamera reported disconnected (hot-pluggable: UVC) refuses stop()
+    // by itself and is removed from the manager: it goes as any other. One whose device
+    // nodes went away without that (CSI, vimc) cannot be stopped: see abandon().
+    bool disconnected_now = false;
+    {
+      const std::lock_guard lock(mutex);
+      disconnected_now = disconnected;
+    }
+    if (!disconnected_now && stalled && a_device_node_went_away()) {
+      abandon();
+      return;
+    }
     (void)camera->stop();  // completes (cancels) every queued request
     started = false;
   }
@@ -523,13 +606,25 @@ std::optional<Frame> LibcameraSource::next() {
     std::deque<lc::Request*> batch;
     {
       std::unique_lock lock(d.mutex);
-      const bool woke =
-          d.wake.wait_until(lock, deadline, [&] { return !d.done.empty() || d.disconnected; });
+      // In slices, so that a camera whose device went away is told from one that is
+      // slow long before the timeout (libcamera itself reports only hot-pluggable ones).
+      bool woke = false;
+      for (;;) {
+        const auto slice = std::min(deadline, std::chrono::steady_clock::now() + kGoneCheck);
+        woke = d.wake.wait_until(lock, slice, [&] { return !d.done.empty() || d.disconnected; });
+        if (woke || std::chrono::steady_clock::now() >= deadline) break;
+        if (a_device_node_went_away()) {
+          d.stalled = true;
+          d.fail(CameraFault::kDeviceGone,
+                 "camera gone: its device nodes were removed (driver unbound or unloaded?)");
+        }
+      }
       if (d.disconnected) {
         d.fail(CameraFault::kDeviceGone,
                "camera disconnected (unplugged, or its driver unbound or unloaded)");
       }
       if (!woke) {
+        d.stalled = true;
         d.fail(CameraFault::kNoFrames, "no frame in " + std::to_string(d.timeout_ms) + " ms");
       }
       batch.swap(d.done);
