@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <iostream>
 #include <mutex>
+#include <new>
 #include <utility>
 
 #include <libcamera/libcamera.h>
@@ -539,10 +540,14 @@ void LibcameraSource::Impl::abandon() noexcept {
     const std::lock_guard lock(manager_mutex);
     manager_abandoned = true;
   }
-  // Never deleted, on purpose, not even at exit, where destroying it would abort as well.
-  static auto* const graveyard = new std::vector<Abandoned>();
-  graveyard->push_back(Abandoned{std::move(manager), std::move(camera), std::move(config),
-                                 std::move(allocator), std::move(requests)});
+  try {
+    // Never deleted, on purpose, not even at exit, where destroying it would abort as well.
+    static auto* const graveyard = new std::vector<Abandoned>();
+    graveyard->push_back(Abandoned{std::move(manager), std::move(camera), std::move(config),
+                                   std::move(allocator), std::move(requests)});
+  } catch (const std::bad_alloc&) {
+    std::_Exit(EXIT_FAILURE);  // out of memory here: nothing to keep the camera in
+  }
   for (const Mapping& m : maps) ::munmap(m.base, m.length);
   maps.clear();
   controls.reset();

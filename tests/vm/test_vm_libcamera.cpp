@@ -232,7 +232,10 @@ TEST_F(LibcameraVimc, ControlsTravelWithTheNextRequestAndTheCameraSaysWhatItLack
 // systemd restarts), its output in `output`; the process's exit status.
 int run_child(const std::string& name, const std::string& role, std::string* output) {
   const std::string self = std::filesystem::read_symlink("/proc/self/exe").string();
-  const std::string log = "/tmp/libcamera-child-" + role + ".log";
+  // In the run's folder (guest-tests.sh's OSTD_VM_OUT), so that the host keeps it.
+  const char* out = std::getenv("OSTD_VM_OUT");
+  const std::string log = std::string(out != nullptr && *out != '\0' ? out : "/tmp") +
+                          "/libcamera-child-" + role + ".log";
   const int status =
       std::system(("OSTD_VM_LIBCAMERA_CHILD=" + role + " " + self +
                    " --gtest_color=no --gtest_filter=LibcameraVimc." + name + " >" + log + " 2>&1")
