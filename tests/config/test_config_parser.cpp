@@ -377,7 +377,7 @@ class ConfigBadSource : public ::testing::TestWithParam<SourceCase> {};
 TEST_P(ConfigBadSource, NamesTheFormsAndWhatIsWrong) {
   EXPECT_EQ(only_problem(std::string("[camera]\nsource = \"") + GetParam().source + "\"\n"),
             std::string("test.toml:2: camera.source: expected sim:, v4l2:/dev/videoN, "
-                        "images:DIR or video:FILE, got \"") +
+                        "libcamera:[CAMERA], images:DIR or video:FILE, got \"") +
                 GetParam().source + "\" (" + GetParam().why + ")");
 }
 
