@@ -80,7 +80,8 @@ else
 fi
 echo "build-image: $board ($ARCH): the root file system (mmdebstrap; cache $cache)"
 # The ostd package goes in last, by apt from its file, so that apt resolves its Depends
-# from the archive (libgpiod3 from bookworm-backports, the only suite that has it).
+# from the archive (libgpiod3 and libcamera0.3 from bookworm-backports, the only suite that
+# has them).
 mmdebstrap --mode=root --variant=apt --architectures="$ARCH" --components="$components" \
   --include="$(echo "$COMMON_PACKAGES $PACKAGES" | tr ' ' ',')" \
   --skip=essential/unlink \
