@@ -52,6 +52,11 @@ IndicatorRect message_origin(int display_height) {
   return {indicator.column + 2 * indicator.size, indicator.row, indicator.size};
 }
 
+IndicatorRect message_bottom_origin(int display_height) {
+  const IndicatorRect indicator = indicator_rect(display_height);
+  return {indicator.column + 2 * indicator.size, display_height - indicator.row, indicator.size};
+}
+
 Eigen::Matrix4d clip_from_projection(const Eigen::Matrix<double, 3, 4>& P, int width, int height,
                                      double near_mm, double far_mm) {
   if (width <= 0 || height <= 0 || !(near_mm > 0.0) || !(far_mm > near_mm)) {
@@ -137,9 +142,12 @@ struct Renderer::Impl {
                    float brightness) const;
   void draw_case(const Eigen::Matrix<double, 3, 4>& P, float brightness);
   void draw_indicator(TrackingState state, float brightness) const;
+  void draw_crosshair(const Eigen::Vector2i& px, float brightness) const;
+  void fill_rect(int column, int row, int width, int height, const std::array<float, 3>& rgb,
+                 float brightness) const;
   void create_depth_target();
   void draw_opaque_depth(const Eigen::Matrix4d& clip_from_marker);
-  void draw_message(const std::string& message, float brightness);
+  void draw_message(const std::string& message, bool at_bottom, float brightness);
   void release() noexcept;
 };
 
@@ -339,14 +347,16 @@ void Renderer::draw(const DrawParams& params) {
   // the jaw in the wrong place.
   const bool no_pose =
       params.state == TrackingState::kLost || params.state == TrackingState::kNoCamera;
-  if (!no_pose && (!impl_->objects.empty() || impl_->volume)) {
+  if (!no_pose && !params.hide_case && (!impl_->objects.empty() || impl_->volume)) {
     const float case_brightness = params.state == TrackingState::kLowConfidence
                                       ? brightness * static_cast<float>(kLowConfidenceIntensity)
                                       : brightness;
     impl_->draw_case(params.P_display_marker, case_brightness);
   }
+  if (params.crosshair_px) impl_->draw_crosshair(*params.crosshair_px, brightness);
   if (params.show_state_indicator) impl_->draw_indicator(params.state, brightness);
-  if (!params.message.empty()) impl_->draw_message(params.message, brightness);
+  if (!params.message.empty())
+    impl_->draw_message(params.message, params.message_at_bottom, brightness);
   if (const GLenum error = glGetError(); error != GL_NO_ERROR) {
     throw Error("renderer: drawing failed with GL error " + std::to_string(error));
   }
@@ -441,22 +451,34 @@ VolumeRenderer* Renderer::volume() {
   return impl_->volume.get();
 }
 
-void Renderer::Impl::draw_indicator(TrackingState state, float brightness) const {
-  if (state == TrackingState::kTracking || !(brightness > 0.0f)) return;
-  const std::array<float, 3>& rgb =
-      state == TrackingState::kLowConfidence ? kLowConfidenceRgb : kLostRgb;
-  const IndicatorRect rect = indicator_rect(display.height());
-  // A scissored clear fills exactly the square's pixels with one flat colour: no geometry
-  // or shader of its own, no lighting, and drawn last it stays visible over whatever the
-  // case put in the corner. GL's window rows count from the bottom.
+void Renderer::Impl::fill_rect(int column, int row, int width, int height,
+                               const std::array<float, 3>& rgb, float brightness) const {
+  // A scissored clear fills exactly these pixels with one flat colour: no geometry or
+  // shader of its own, no lighting, and drawn last it stays visible over whatever the
+  // case put there. GL's window rows count from the bottom.
   glEnable(GL_SCISSOR_TEST);
-  glScissor(rect.column, display.height() - rect.row - rect.size, rect.size, rect.size);
+  glScissor(column, display.height() - row - height, width, height);
   glClearColor(rgb[0] * brightness, rgb[1] * brightness, rgb[2] * brightness, 1.0f);
   glClear(GL_COLOR_BUFFER_BIT);
   glDisable(GL_SCISSOR_TEST);
 }
 
-void Renderer::Impl::draw_message(const std::string& message, float brightness) {
+void Renderer::Impl::draw_indicator(TrackingState state, float brightness) const {
+  if (state == TrackingState::kTracking || !(brightness > 0.0f)) return;
+  const std::array<float, 3>& rgb =
+      state == TrackingState::kLowConfidence ? kLowConfidenceRgb : kLostRgb;
+  const IndicatorRect rect = indicator_rect(display.height());
+  fill_rect(rect.column, rect.row, rect.size, rect.size, rgb, brightness);
+}
+
+void Renderer::Impl::draw_crosshair(const Eigen::Vector2i& px, float brightness) const {
+  if (!(brightness > 0.0f)) return;  // 0 is off, for the crosshair too
+  const int span = 2 * kCrosshairArmPx + 1;
+  fill_rect(px.x() - kCrosshairArmPx, px.y(), span, 1, kCrosshairRgb, brightness);
+  fill_rect(px.x(), px.y() - kCrosshairArmPx, 1, span, kCrosshairRgb, brightness);
+}
+
+void Renderer::Impl::draw_message(const std::string& message, bool at_bottom, float brightness) {
   if (!(brightness > 0.0f)) return;
   if (message != text_shown) {
     // OpenCV's Hershey font, drawn once per new text: the renderer needs no font files
@@ -499,7 +521,11 @@ void Renderer::Impl::draw_message(const std::string& message, float brightness) 
     text_height = text.rows;
   }
   // Pixel for pixel at the message's origin; what does not fit is cut at the edge.
-  const IndicatorRect origin = message_origin(display.height());
+  IndicatorRect origin = message_origin(display.height());
+  if (at_bottom) {
+    origin = message_bottom_origin(display.height());
+    origin.row -= text_height;
+  }
   const double w = display.width(), h = display.height();
   const auto x0 = static_cast<float>(2.0 * origin.column / w - 1.0);
   const auto x1 = static_cast<float>(2.0 * (origin.column + text_width) / w - 1.0);

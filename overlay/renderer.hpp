@@ -79,11 +79,29 @@ struct DrawParams {
   // e.g. why there is no camera. Drawn into a texture only when the text changes, so
   // a message that stays costs one quad a frame.
   std::string message{};
+  // Where the message goes: top left (right of the indicator), or bottom left, e.g. to
+  // keep it off a crosshair in the top half.
+  bool message_at_bottom = false;
+  // A crosshair centred on this display pixel (read_pixels' coordinates): the target a
+  // wearer lines up with the marked point while recalibrating. Flat kCrosshairRgb times
+  // brightness, drawn over the case.
+  std::optional<Eigen::Vector2i> crosshair_px{};
+  // true: the case is not drawn whatever the state (the indicator still is).
+  bool hide_case = false;
 };
+
+// The crosshair: a horizontal and a vertical line one pixel wide through its centre
+// pixel, reaching kCrosshairArmPx beyond it on each side, in green, which neither state
+// colour uses and which reads well against the jaw model's white.
+inline constexpr int kCrosshairArmPx = 10;
+inline constexpr std::array<float, 3> kCrosshairRgb = {0.0f, 1.0f, 0.0f};
 
 // The message's first line starts here (read_pixels' coordinates), and its letters are
 // about this share of the display's height tall. Exposed for tests.
 IndicatorRect message_origin(int display_height);
+// The same for a message at the bottom: its last line ends this far above the bottom
+// edge (the indicator's inset), so `row` is the bottom edge of the text, not its top.
+IndicatorRect message_bottom_origin(int display_height);
 inline constexpr double kMessageHeightShare = 0.045;
 
 class Renderer {

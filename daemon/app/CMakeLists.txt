@@ -24,7 +24,7 @@ add_library(ostd_app
   track_command.cpp)
 target_link_libraries(ostd_app
   PUBLIC ostd_pose_json ostd_config ostd_calibration ostd_model ostd_capture ostd_tracking
-         ostd_overlay ostd_volume ostd_service ostd_control ostd_push ostd_exposure ostd_controls
+         ostd_overlay ostd_volume ostd_service ostd_control ostd_push ostd_exposure ostd_controls ostd_recalibration
          ostd_common ostd_opencv nlohmann_json::nlohmann_json Eigen3::Eigen CLI11::CLI11)
 
 # `ostd bench` only with OSTD_BENCH: the package builds without it, so the daemon on the

@@ -198,7 +198,8 @@ std::optional<CalibrationUpdate> CalibrationReloader::poll(const model::Calibrat
   }
   // Rewritten with the same content (touched, or the same file pushed again): nothing to
   // do. After a refusal it is said, though, so that the log shows the file is good again.
-  if (!refused_last_ && in_use_record_ && calibration::same_record(record, *in_use_record_)) {
+  if (!first && !refused_last_ && in_use_record_ &&
+      calibration::same_record(record, *in_use_record_)) {
     return std::nullopt;
   }
 

@@ -90,6 +90,10 @@ class CalibrationReloader {
   // once, so that a change made between the daemon's start-up load and the watch being
   // set up is not missed; it logs nothing when the file still holds `in_use`.
   std::optional<CalibrationUpdate> poll(const model::Calibration& in_use);
+  // The next poll checks the file against its `in_use` as the first one does: for a
+  // loop started again with the session's calibration (a new generation of the service)
+  // while the file holds a newer one, taken by the loop before.
+  void recheck() { first_ = true; }
 
  private:
   std::filesystem::path file_;

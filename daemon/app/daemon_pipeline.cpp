@@ -9,6 +9,9 @@ DaemonPipeline::DaemonPipeline(const Session& session, std::ostream& log)
     : reloader(session.config.calibration_file, session.config.tracking, log,
                session.case_description.markers),
       devices(session.config, log),
+      calibration_store(session.config.calibration_file),
+      recalibrator(session.config.recalibration, session.calibration.display_width,
+                   session.calibration.display_height, calibration_store, log),
       exposure(session.config.exposure, exposure::marker_cells(session.config.tracking.dictionary),
                log),
       source(open_daemon_camera(session.config, session.calibration,
@@ -36,7 +39,13 @@ LoopOptions loop_options(const config::Config& cfg, DaemonPipeline& pipeline,
   // The rest of a frame (capture, tracking, the meshes) takes a few ms: the scan may take
   // 70 % of the camera's frame period.
   options.scan_budget_us = 0.7e6 / cfg.camera.fps;
-  options.poll_devices = [&pipeline] { return pipeline.devices.poll(monotonic_us()); };
+  options.poll_devices = [&pipeline] {
+    const double intensity = pipeline.devices.poll(monotonic_us());
+    for (const controls::PressKind press : pipeline.devices.take_recalibrate_presses())
+      pipeline.recalibrator.button(press);
+    return intensity;
+  };
+  options.recalibration_guide = &pipeline.recalibrator;
   options.after_tracking = [&pipeline](const capture::Frame& frame,
                                        const tracking::TrackResult& tracked,
                                        capture::FrameSource& source) {

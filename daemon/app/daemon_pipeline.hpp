@@ -11,6 +11,7 @@
 #include "daemon/capture/frame_source.hpp"
 #include "daemon/controls/device_controls.hpp"
 #include "daemon/exposure/marker_exposure.hpp"
+#include "daemon/recalibration/guided_spaam.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
 #include "overlay/display.hpp"
 #include "overlay/renderer.hpp"
@@ -19,14 +20,19 @@ namespace ostd::app {
 
 // Built in this order: the reloader right after the session's load, so that a
 // calibration replaced while the camera and the display open is noticed (its first poll
-// compares the file with what was loaded); then camera, tracker, display and renderer.
+// compares the file with what was loaded); then the buttons and the recalibration,
+// camera, tracker, display and renderer.
 // Throws ostd::Error naming the device or file that failed.
 struct DaemonPipeline {
   DaemonPipeline(const Session& session, std::ostream& log);
 
   CalibrationReloader reloader;
   controls::DeviceControls devices;  // buttons and brightness
-  exposure::ExposureLoop exposure;   // set on every camera the source opens
+  // The guided recalibration: its result goes through the store of the configured
+  // calibration file, which `reloader` then takes into use.
+  recalibration::StoreSink calibration_store;
+  recalibration::GuidedSpaam recalibrator;
+  exposure::ExposureLoop exposure;  // set on every camera the source opens
   std::unique_ptr<capture::FrameSource> source;
   tracking::MarkerTracker tracker;
   std::unique_ptr<overlay::Display> display;

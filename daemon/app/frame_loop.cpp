@@ -110,6 +110,26 @@ std::string frame_size_problem(const cv::Mat& frame, const model::Calibration& c
          std::to_string(calibration.image_height) + ": not tracked";
 }
 
+recalibration::Observation recalibration_observation(const tracking::TrackResult& tracked,
+                                                     const std::string& size_problem,
+                                                     int64_t t_capture_us) {
+  recalibration::Observation o;
+  o.t_capture_us = t_capture_us;
+  if (!size_problem.empty()) {
+    o.problem = "the camera's frames are not the calibration's size";
+  } else if (!tracked.detected) {
+    o.problem = "the marker is not in view";
+  } else if (!tracked.verified) {
+    o.problem = "the marker's pose does not fit the picture";
+  } else if (tracked.ambiguous) {
+    // The planar ambiguity's two poses put the marked point in two places.
+    o.problem = "the marker's pose is unsure (tilt the head a little)";
+  } else {
+    o.T_cam_marker = tracked.T_cam_marker;
+  }
+  return o;
+}
+
 void write_png_atomically(const std::filesystem::path& file, const cv::Mat& rgba) {
   cv::Mat bgra;
   cv::cvtColor(rgba, bgra, cv::COLOR_RGBA2BGRA);
@@ -232,6 +252,13 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
       down.state = overlay::TrackingState::kNoCamera;
       down.brightness = brightness;
       down.message = no_camera_text(*frame->down);
+      if (options.recalibration_guide != nullptr) {
+        // A confirmation now has no frame to be resolved with: it is refused.
+        recalibration::Observation none;
+        none.t_capture_us = monotonic_us();
+        none.problem = "no camera";
+        options.recalibration_guide->observe(none, calibration);
+      }
       renderer.draw(down);
       display.present();
       ++summary.no_camera;
@@ -254,11 +281,11 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     // of it when the size changes, not every frame.
     tracking::TrackResult tracked;
     bool rejected = false;
-    if (const std::string problem = frame_size_problem(frame->gray, calibration, source_name);
-        !problem.empty()) {
+    const std::string size_problem = frame_size_problem(frame->gray, calibration, source_name);
+    if (!size_problem.empty()) {
       rejected = true;
       if (frame->gray.size() != refused_size && options.status != nullptr) {
-        *options.status << "ostd: " << problem << std::endl;
+        *options.status << "ostd: " << size_problem << std::endl;
       }
       refused_size = frame->gray.size();
     } else {
@@ -286,6 +313,17 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
       params.state = tracked.ambiguous ? overlay::TrackingState::kLowConfidence
                                        : overlay::TrackingState::kTracking;
       params.P_display_marker = model::display_projection(calibration, T_cam_marker);
+    }
+    if (options.recalibration_guide != nullptr) {
+      options.recalibration_guide->observe(
+          recalibration_observation(tracked, size_problem, frame->t_capture_us), calibration);
+      recalibration::Guidance guidance = options.recalibration_guide->guidance();
+      params.crosshair_px = guidance.crosshair_px;
+      params.hide_case = guidance.hide_case;
+      if (!guidance.message.empty()) {
+        params.message = std::move(guidance.message);
+        params.message_at_bottom = guidance.message_at_bottom;
+      }
     }
     const int64_t t_render = monotonic_us();
     stages.filter.add(t_render - t_filter);

@@ -12,6 +12,7 @@
 #include "daemon/capture/frame_source.hpp"
 #include "daemon/config/config.hpp"
 #include "daemon/model/calibration.hpp"
+#include "daemon/recalibration/guided_spaam.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
 #include "overlay/display.hpp"
 #include "overlay/renderer.hpp"
@@ -50,6 +51,10 @@ struct LoopOptions {
   // exposure loop measures the marker there and sets the source's exposure).
   std::function<void(const capture::Frame&, const tracking::TrackResult&, capture::FrameSource&)>
       after_tracking;
+  // When set, the guided recalibration: told what every frame's tracking found (after
+  // poll_devices, so a press made now is resolved with this frame), and what it says
+  // (a crosshair, a message, the case hidden) drawn into the frame's picture.
+  recalibration::FrameGuide* recalibration_guide = nullptr;
 };
 
 struct LoopSummary {
@@ -79,6 +84,13 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
 // source, the size delivered and the size calibrated.
 std::string frame_size_problem(const cv::Mat& frame, const model::Calibration& calibration,
                                const std::string& source);
+
+// What a frame's tracking offers a recalibration: the pose when it can be aligned with
+// (detected, verified, not ambiguous), else why not. `size_problem` is
+// frame_size_problem's answer for the frame.
+recalibration::Observation recalibration_observation(const tracking::TrackResult& tracked,
+                                                     const std::string& size_problem,
+                                                     int64_t t_capture_us);
 
 // Writes an RGBA picture (top row first) as PNG through a temporary file and a rename,
 // so a viewer or a copy never sees half a picture. Throws ostd::Error naming the file.

@@ -21,6 +21,7 @@
 #include "daemon/common/error.hpp"
 #include "daemon/control/control_server.hpp"
 #include "daemon/controls/brightness.hpp"
+#include "daemon/recalibration/guided_spaam.hpp"
 #include "daemon/service/journal.hpp"
 #include "daemon/service/status_report.hpp"
 #include "daemon/service/systemd_notifier.hpp"
@@ -57,7 +58,7 @@ std::optional<int64_t> age_s(const std::string& date) {
 }
 
 bool looks_like_a_problem(const std::string& line) {
-  for (const char* word : {"refused", "cannot", "error", "failed", "not tracked"}) {
+  for (const char* word : {"refused", "cannot", "error", "failed", "not tracked", "discarded"}) {
     if (line.find(word) != std::string::npos) return true;
   }
   return false;
@@ -183,6 +184,7 @@ struct ServiceRuntime::State : control::ControlHandler {
       s["calibration"] = calibration_file.string();
       s["uptime_s"] = (monotonic_us() - t_start_us) / 1000000;
       s["last_errors"] = nlohmann::json(errors);
+      describe_recalibration(s);
       calibration = calibration_file;
     }
     // Read from the file each time: a recalibration on the box changes it under us.
@@ -219,10 +221,33 @@ struct ServiceRuntime::State : control::ControlHandler {
     return {{"ok", true}, {"brightness", brightness}};
   }
 
-  nlohmann::json recalibrate() override {
-    return control::error_reply(
-        "recalibrate: the daemon has no recalibration mode yet (it comes with the buttons); "
-        "run `ostd calibrate spaam` on the box instead");
+  // Queued with the running generation's recalibration, which the loop carries out at
+  // its next frame; between generations (a reload under way) there is none to ask.
+  nlohmann::json recalibrate(const std::string& action) override {
+    std::lock_guard lock(mutex);
+    if (recalibrator == nullptr)
+      return control::error_reply("recalibrate: the daemon is reloading; ask again");
+    const std::string by = "the control socket";
+    const recalibration::Reply r = action == "confirm"  ? recalibrator->request_confirm(by)
+                                   : action == "cancel" ? recalibrator->request_cancel(by)
+                                                        : recalibrator->request_start(by);
+    if (!r.ok) return control::error_reply("recalibrate " + action + ": " + r.message);
+    return {{"ok", true}, {"message", r.message}};
+  }
+
+  // The recalibration's fields of `ostdctl status`, under `mutex`.
+  void describe_recalibration(nlohmann::json& s) const {
+    if (recalibrator == nullptr) return;
+    const recalibration::Progress p = recalibrator->progress();
+    if (p.phase == recalibration::Phase::kAligning) {
+      s["recalibration"] = "target " + std::to_string(p.target) + " of " +
+                           std::to_string(p.targets) + " at (" + std::to_string(p.target_px.x()) +
+                           ", " + std::to_string(p.target_px.y()) + ")" +
+                           (p.refused > 0 ? ", " + std::to_string(p.refused) + " refused" : "");
+    } else {
+      s["recalibration"] = "idle";
+    }
+    if (!p.last.empty()) s["recalibration_last"] = p.last;
   }
 
   void apply_overrides(config::Config& cfg) const {
@@ -260,6 +285,8 @@ struct ServiceRuntime::State : control::ControlHandler {
   std::filesystem::path config_file, config_resolved, calibration_file;
   std::string config_version, case_name;
   std::unique_ptr<Session> pending_session;
+  // The running generation's, while its loop runs (the pipeline owns it).
+  recalibration::GuidedSpaam* recalibrator = nullptr;
   uint64_t reload_requested = 0, reload_answered = 0;
   nlohmann::json reload_reply;
 
@@ -359,9 +386,21 @@ LoopSummary ServiceRuntime::run(std::unique_ptr<DaemonPipeline>& pipeline,
     };
 
     st.interrupt.store(false);
+    // Each generation starts from the session's calibration: a newer one in the file (a
+    // recalibration, a push) is taken again at its first frame.
+    pipeline->reloader.recheck();
+    {
+      std::lock_guard lock(st.mutex);
+      st.recalibrator = &pipeline->recalibrator;
+    }
     const LoopSummary s =
         run_frame_loop(*pipeline->source, pipeline->tracker, st.session->calibration,
                        *pipeline->display, pipeline->renderer, options, st.interrupt);
+    {
+      // The pipeline may go with the next generation: no request may reach it then.
+      std::lock_guard lock(st.mutex);
+      st.recalibrator = nullptr;
+    }
     total.frames += s.frames;
     total.tracked += s.tracked;
     total.low_confidence += s.low_confidence;
@@ -383,6 +422,11 @@ LoopSummary ServiceRuntime::run(std::unique_ptr<DaemonPipeline>& pipeline,
     if (!next) continue;  // a brightness change: the next generation has it
 
     st.notifier.reloading("reloading " + st.config_file.string());
+    if (pipeline->recalibrator.progress().phase == recalibration::Phase::kAligning) {
+      st.log_stream << "ostd: recalibration cancelled: the config is reloaded; the calibration "
+                       "in force stays"
+                    << std::endl;
+    }
     nlohmann::json reply;
     // The camera and the display are the box's one each: the old ones are closed first.
     pipeline.reset();

@@ -9,6 +9,7 @@
 #include "daemon/calibration/calibration_store.hpp"
 #include "daemon/common/error.hpp"
 #include "daemon/config/config_parser.hpp"
+#include "daemon/recalibration/guided_spaam.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
 #include "overlay/mesh.hpp"
 
@@ -146,6 +147,15 @@ SessionCheck check_session(const std::filesystem::path& config_file, const Overr
     } catch (const Error& e) {
       report({"case"},
              std::string("case: ") + case_file.value->file.string() + ": volume: " + e.what());
+    }
+  }
+
+  if (calibration) {
+    if (const std::string problem = recalibration::targets_problem(
+            cfg.recalibration, calibration->display_width, calibration->display_height);
+        !problem.empty()) {
+      report({"recalibration.targets_px", "recalibration"},
+             problem + " " + cfg.calibration_file.string());
     }
   }
 

@@ -133,7 +133,7 @@ struct ExposureConfig {
 struct ButtonsConfig {
   std::string brightness_up;     // a press: one step brighter
   std::string brightness_down;   // a press: one step darker
-  std::string recalibrate;       // a long press starts (or cancels) recalibration
+  std::string recalibrate;       // long press: start (or cancel) recalibration; short: confirm
   bool active_low = true;        // pressed reads 0 (a button to ground with a pull-up)
   std::string bias = "pull-up";  // pull-up | pull-down | disabled | as-is
   int debounce_ms = 20;
@@ -155,6 +155,22 @@ struct BrightnessConfig {
   bool operator==(const BrightnessConfig&) const = default;
 };
 
+// [recalibration] — the guided SPAAM recalibration a long press of buttons.recalibrate
+// (or `ostdctl recalibrate`) starts: a crosshair at each target, aligned by the wearer
+// with the marked point and confirmed with a short press.
+struct RecalibrationConfig {
+  // Crosshair pixels [u, v] of the display, in the order shown; empty = the 8 of a 4×2
+  // grid at 1/8, 3/8, 5/8, 7/8 of the display's width and 1/4, 3/4 of its height.
+  std::vector<std::array<int, 2>> targets_px;
+  // A run whose RMS residual is above this is discarded and the old calibration stays.
+  double max_rms_px = 2.5;
+  // The marked point, in the case frame (without a layout, the marker's frame: its
+  // centre is the origin), millimetres.
+  std::array<double, 3> point_mm = {0.0, 0.0, 0.0};
+
+  bool operator==(const RecalibrationConfig&) const = default;
+};
+
 struct Config {
   std::filesystem::path file;  // the file this was read from (for messages)
   CameraConfig camera;
@@ -167,6 +183,7 @@ struct Config {
   ExposureConfig exposure;
   ButtonsConfig buttons;
   BrightnessConfig brightness;
+  RecalibrationConfig recalibration;
   // [calibration] file and [case] file; relative paths in the TOML resolve against the
   // config file's folder, and are stored here already resolved.
   std::filesystem::path calibration_file = "calibration/paper-device.yaml";

@@ -360,6 +360,45 @@ void read_brightness(Checker& c, TableReader t, BrightnessConfig& brightness) {
   t.finish();
 }
 
+void read_recalibration(Checker& c, TableReader t, RecalibrationConfig& r) {
+  t.field("targets_px", [&](const toml::node& n, const std::string& key) {
+    const toml::array* array = n.as_array();
+    constexpr std::string_view kWhat =
+        "an array of at least 6 crosshair pixels [u, v] ([] = the 8 of the default grid)";
+    if (array == nullptr || (!array->empty() && array->size() < 6) || array->size() > 100) {
+      c.expected(n, key, kWhat, "SPAAM needs 6 alignments at least");
+      return;
+    }
+    std::vector<std::array<int, 2>> targets;
+    for (std::size_t i = 0; i < array->size(); ++i) {
+      const std::string element = Checker::element(key, i);
+      const toml::array* pair = (*array)[i].as_array();
+      if (pair == nullptr || pair->size() != 2) {
+        c.expected((*array)[i], element, "a pixel [u, v] (two integers)");
+        return;
+      }
+      std::array<int, 2> px{};
+      for (std::size_t k = 0; k < 2; ++k) {
+        // Whole pixels: the crosshair is drawn on one, and the solver gets that one.
+        const auto v = c.integer((*pair)[k], Checker::element(element, k), from_to(0, 8191),
+                                 k == 0 ? "u, a display column" : "v, a display row");
+        if (!v) return;
+        px[k] = static_cast<int>(*v);
+      }
+      targets.push_back(px);
+    }
+    r.targets_px = std::move(targets);
+  });
+  t.field("max_rms_px", [&](const toml::node& n, const std::string& key) {
+    set(r.max_rms_px, c.number(n, key, above_to(0, 100)));
+  });
+  t.field("point_mm", [&](const toml::node& n, const std::string& key) {
+    const Bounds mm = from_to(-1000, 1000);
+    set(r.point_mm, c.numbers<3>(n, key, {mm, mm, mm}, {"x", "y", "z"}));
+  });
+  t.finish();
+}
+
 void read_drm(Checker& c, TableReader t, DisplayConfig& display) {
   t.field("driver", [&](const toml::node& n, const std::string& key) {
     set(display.drm_driver, c.string(n, key, "a DRM driver name, e.g. \"vc4\" (\"\" = any)"));
@@ -380,6 +419,8 @@ void read_devices(Checker& c, TableReader& top, Config& config) {
   read_exposure(c, TableReader(c, top.table("exposure"), "exposure"), config.exposure);
   read_buttons(c, TableReader(c, top.table("buttons"), "buttons"), config.buttons);
   read_brightness(c, TableReader(c, top.table("brightness"), "brightness"), config.brightness);
+  read_recalibration(c, TableReader(c, top.table("recalibration"), "recalibration"),
+                     config.recalibration);
 }
 
 Config read_config(Checker& c, const toml::table& root) {

@@ -19,7 +19,15 @@ nlohmann::json dispatch(const nlohmann::json& request, ControlHandler& handler) 
   const std::string cmd = cmd_it->get<std::string>();
   if (cmd == "status") return handler.status();
   if (cmd == "reload") return handler.reload();
-  if (cmd == "recalibrate") return handler.recalibrate();
+  if (cmd == "recalibrate") {
+    const auto action = request.find("action");
+    if (action == request.end()) return handler.recalibrate("start");
+    if (!action->is_string() || (*action != "start" && *action != "confirm" && *action != "cancel"))
+      return error_reply(
+          "recalibrate: \"action\" must be \"start\", \"confirm\" or \"cancel\", got " +
+          action->dump());
+    return handler.recalibrate(action->get<std::string>());
+  }
   if (cmd == "brightness") {
     const auto value = request.find("value");
     const auto step = request.find("step");

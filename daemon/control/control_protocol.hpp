@@ -5,7 +5,8 @@
 //   {"cmd":"brightness","step":1|-1}      → {"ok":true,"brightness":0.6}
 //   {"cmd":"brightness","value":0.4}      → {"ok":true,"brightness":0.4}
 //   {"cmd":"reload"}                      → {"ok":true,"config":"…"} or {"ok":false,"error":"…"}
-//   {"cmd":"recalibrate"}                 → {"ok":…}
+//   {"cmd":"recalibrate"}                 → {"ok":true,"message":"recalibration started: …"}
+//   {"cmd":"recalibrate","action":"start"|"confirm"|"cancel"}  → {"ok":…,"message"|"error":…}
 // Anything else gets {"ok":false,"error":"<what was wrong>"}; a bad request never
 // disturbs the daemon.
 #include <string>
@@ -24,7 +25,9 @@ class ControlHandler {
   virtual nlohmann::json set_brightness(double value) = 0;  // 0..1, already checked
   virtual nlohmann::json step_brightness(int steps) = 0;
   virtual nlohmann::json reload() = 0;
-  virtual nlohmann::json recalibrate() = 0;
+  // The guided recalibration: "start", "confirm" (the target in view, as a short press
+  // of the button) or "cancel" (already checked to be one of them).
+  virtual nlohmann::json recalibrate(const std::string& action) = 0;
 };
 
 // Longest request line taken; a longer one is refused unread.

@@ -39,7 +39,13 @@ int ostdctl_main(int argc, char** argv) {
   CLI::App* brightness = app.add_subcommand("brightness", "Set the overlay's brightness");
   brightness->add_option("LEVEL", level, "up, down, or a number from 0 to 1")->required();
   CLI::App* reload = app.add_subcommand("reload", "Re-read the configuration and its case");
-  CLI::App* recalibrate = app.add_subcommand("recalibrate", "Start recalibration");
+  std::string recalibrate_action = "start";
+  CLI::App* recalibrate = app.add_subcommand(
+      "recalibrate",
+      "The guided recalibration on the display: start it, confirm the target in view (as a "
+      "short press of the button), or cancel it");
+  recalibrate->add_option("ACTION", recalibrate_action, "start (the default), confirm or cancel")
+      ->check(CLI::IsMember({"start", "confirm", "cancel"}));
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -49,7 +55,7 @@ int ostdctl_main(int argc, char** argv) {
   nlohmann::json request;
   if (*status) request = {{"cmd", "status"}};
   if (*reload) request = {{"cmd", "reload"}};
-  if (*recalibrate) request = {{"cmd", "recalibrate"}};
+  if (*recalibrate) request = {{"cmd", "recalibrate"}, {"action", recalibrate_action}};
   if (*brightness) {
     if (level == "up" || level == "down") {
       request = {{"cmd", "brightness"}, {"step", level == "up" ? 1 : -1}};

@@ -41,10 +41,8 @@ double DeviceControls::poll(int64_t now_us) {
           break;
         }
         case Action::kRecalibrate:
-          if (press.kind == PressKind::kLong) {
-            recalibrate_ = true;
-            log_ << "ostd: button recalibrate (long press): recalibration requested" << std::endl;
-          }
+          recalibrate_presses_.push_back(press.kind);
+          log_ << "ostd: button recalibrate (" << kind << " press)" << std::endl;
           break;
       }
     }
@@ -52,10 +50,10 @@ double DeviceControls::poll(int64_t now_us) {
   return brightness_.overlay_intensity();
 }
 
-bool DeviceControls::take_recalibration_request() {
-  const bool r = recalibrate_;
-  recalibrate_ = false;
-  return r;
+std::vector<PressKind> DeviceControls::take_recalibrate_presses() {
+  std::vector<PressKind> presses;
+  presses.swap(recalibrate_presses_);
+  return presses;
 }
 
 std::string DeviceControls::describe() const {

@@ -1,12 +1,14 @@
 #pragma once
 // The buttons and the brightness together, as the frame loop sees them: once per
 // picture poll() reads the presses, acts on them and says how bright to draw. Default
-// mapping: a press of brightness_up or brightness_down is one step; a long press of
-// recalibrate asks for recalibration.
+// mapping: a press of brightness_up or brightness_down is one step; the presses of
+// recalibrate are handed on (a long one starts or cancels recalibration, a short one
+// confirms a target: daemon/recalibration).
 #include <cstdint>
 #include <memory>
 #include <ostream>
 #include <string>
+#include <vector>
 
 #include "daemon/config/config.hpp"
 #include "daemon/controls/brightness.hpp"
@@ -22,8 +24,8 @@ class DeviceControls {
 
   // Handles the presses since the last call; returns the overlay's intensity (0..1).
   double poll(int64_t now_us);
-  // True once per long press of recalibrate since the last call.
-  bool take_recalibration_request();
+  // The presses of recalibrate since the last call, oldest first.
+  std::vector<PressKind> take_recalibrate_presses();
 
   const Brightness& brightness() const { return brightness_; }
   Brightness& brightness() { return brightness_; }
@@ -36,7 +38,7 @@ class DeviceControls {
   Brightness brightness_;
   std::unique_ptr<GpioButtons> buttons_;
   std::vector<Action> actions_;  // per button of buttons_
-  bool recalibrate_ = false;
+  std::vector<PressKind> recalibrate_presses_;
 };
 
 }  // namespace ostd::controls

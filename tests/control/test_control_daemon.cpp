@@ -204,9 +204,59 @@ TEST_F(ControlDaemon, BadRequestsGetAnErrorAndTheDaemonGoesOn) {
     EXPECT_FALSE(json::parse(reply)["ok"]) << reply;
   }
   EXPECT_EQ(status_of(socket)["tracking_state"], "tracking");
-  const Ctl r = ostdctl(socket, "recalibrate");
+  const Ctl r = ostdctl(socket, "recalibrate finish");
+  EXPECT_EQ(r.status, 2) << "not an action: " << r.out;
+}
+
+// The green of the crosshair at a display pixel of the latest picture.
+bool crosshair_at(const fs::path& png, int u, int v) {
+  const cv::Mat picture = cv::imread(png.string(), cv::IMREAD_COLOR);
+  if (picture.empty()) return false;
+  const cv::Vec3b bgr = picture.at<cv::Vec3b>(v, u);
+  return bgr[1] > 200 && bgr[2] < 50 && bgr[0] < 50;
+}
+
+// The socket's side of the guided recalibration (the whole run with a wearer is
+// tests/recalibration/test_recalibration_e2e.cpp): start, a confirmation taken with the
+// marker in view, a second start refused, cancel, and the calibration in force untouched.
+TEST_F(ControlDaemon, RecalibrateStartsConfirmsAndCancelsAndKeepsTheCalibration) {
+  Ctl r = ostdctl(socket, "recalibrate confirm");
   EXPECT_EQ(r.status, 1);
-  EXPECT_NE(r.out.find("no recalibration mode yet"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("no recalibration is running"), std::string::npos) << r.out;
+
+  r = ostdctl(socket, "recalibrate");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("recalibration started"), std::string::npos) << r.out;
+  EXPECT_TRUE(eventually(
+      [&] { return status_of(socket)["recalibration"] == "target 1 of 8 at (54, 60)"; }));
+  EXPECT_TRUE(eventually([&] { return crosshair_at(png, 54, 60); }))
+      << "the first target's crosshair";
+
+  r = ostdctl(socket, "recalibrate start");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.out.find("already running"), std::string::npos) << r.out;
+
+  // The simulated marker stands still in view: the confirmation is taken.
+  r = ostdctl(socket, "recalibrate confirm");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_TRUE(eventually(
+      [&] { return status_of(socket)["recalibration"] == "target 2 of 8 at (161, 60)"; }));
+  EXPECT_TRUE(eventually([&] { return crosshair_at(png, 161, 60) && !crosshair_at(png, 54, 60); }));
+
+  r = ostdctl(socket, "recalibrate cancel");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_TRUE(eventually([&] { return status_of(socket)["recalibration"] == "idle"; }));
+  const json s = status_of(socket);
+  EXPECT_NE(s["recalibration_last"].get<std::string>().find(
+                "cancelled by the control socket at target 2 of 8"),
+            std::string::npos)
+      << s.dump();
+  EXPECT_EQ(s["calibration_method"], "paper-table-1") << "the calibration in force stays";
+  EXPECT_NE(daemon->err().find("ostd: recalibration target 1 of 8 at (54, 60) confirmed by the "
+                               "control socket"),
+            std::string::npos)
+      << daemon->err();
+  EXPECT_TRUE(eventually([&] { return !crosshair_at(png, 161, 60); })) << "no crosshair after";
 }
 
 TEST(ControlClient, SaysSoWhenNoDaemonIsThere) {

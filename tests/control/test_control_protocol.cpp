@@ -24,9 +24,13 @@ class RecordingHandler : public ControlHandler {
     return called("step_brightness");
   }
   json reload() override { return called("reload"); }
-  json recalibrate() override { return called("recalibrate"); }
+  json recalibrate(const std::string& action) override {
+    last_action = action;
+    return called("recalibrate");
+  }
 
   std::string last_call;
+  std::string last_action;
   double last_value = -1;
   int last_steps = 0;
 
@@ -51,6 +55,11 @@ TEST(ControlProtocol, DispatchesEachWellFormedRequest) {
   EXPECT_EQ(h.last_call, "reload");
   ask(R"({"cmd":"recalibrate"})", h);
   EXPECT_EQ(h.last_call, "recalibrate");
+  EXPECT_EQ(h.last_action, "start") << "no action is a start";
+  for (const char* action : {"confirm", "cancel", "start"}) {
+    ask(std::string(R"({"cmd":"recalibrate","action":")") + action + "\"}", h);
+    EXPECT_EQ(h.last_action, action);
+  }
   ask(R"({"cmd":"brightness","value":0.25})", h);
   EXPECT_EQ(h.last_call, "set_brightness");
   EXPECT_DOUBLE_EQ(h.last_value, 0.25);
@@ -66,6 +75,9 @@ TEST(ControlProtocol, RefusesMalformedRequestsWithAReason) {
       {R"({"command":"status"})", "missing \"cmd\""},
       {R"({"cmd":42})", "missing \"cmd\""},
       {R"({"cmd":"reboot"})", "unknown cmd \"reboot\""},
+      {R"({"cmd":"recalibrate","action":"finish"})",
+       "\"action\" must be \"start\", \"confirm\" or \"cancel\", got \"finish\""},
+      {R"({"cmd":"recalibrate","action":2})", "\"action\" must be"},
       {R"({"cmd":"brightness"})", "exactly one of"},
       {R"({"cmd":"brightness","value":0.5,"step":1})", "exactly one of"},
       {R"({"cmd":"brightness","value":1.5})", "from 0 to 1, got 1.5"},

@@ -25,6 +25,7 @@
 #include "daemon/common/error.hpp"
 #include "daemon/controls/gpio_buttons.hpp"
 #include "tests/e2e/ostd_process.hpp"
+#include "tests/vm/gpio_sim.hpp"
 #include "tests/vm/guest_support.hpp"
 
 namespace ostd::vm {
@@ -35,7 +36,6 @@ using controls::ButtonPress;
 using controls::GpioButtons;
 using controls::PressKind;
 
-const fs::path kSim = "/sys/kernel/config/gpio-sim/ostd-buttons";
 const fs::path kBacklight = "/sys/class/backlight/arctic_bl";
 
 std::string first_line(const fs::path& f) {
@@ -45,18 +45,12 @@ std::string first_line(const fs::path& f) {
   return s;
 }
 
-// The simulated chip's /dev node, e.g. /dev/gpiochip0, or "" without gpio-sim.
 std::string sim_chip() {
-  const std::string name = first_line(kSim / "bank0" / "chip_name");
-  return name.empty() ? "" : "/dev/" + name;
+  return gpio_sim_chip();
 }
 
-// A button pressed (pulled to ground: the lines are active low) or released.
 void set_pressed(int line, bool pressed) {
-  const fs::path pull = fs::path("/sys/devices/platform") / first_line(kSim / "dev_name") /
-                        first_line(kSim / "bank0" / "chip_name") /
-                        ("sim_gpio" + std::to_string(line)) / "pull";
-  std::ofstream(pull) << (pressed ? "pull-down" : "pull-up");
+  set_button_pressed(line, pressed);
 }
 
 class GpioSim : public ::testing::Test {
@@ -185,11 +179,7 @@ class DaemonButtons : public GpioSim {
                          backlight + "\"\nstate_dir = \"" + (dir_ / "state").string() + "\"\n");
     return file;
   }
-  void press(int line) {
-    set_pressed(line, true);
-    std::this_thread::sleep_for(std::chrono::milliseconds(150));
-    set_pressed(line, false);
-  }
+  void press(int line) { short_press(line); }
   double picture_sum() {
     const cv::Mat m = cv::imread((dir_ / "display.png").string(), cv::IMREAD_COLOR);
     return m.empty() ? 0.0 : cv::sum(m)[0] + cv::sum(m)[1] + cv::sum(m)[2];
@@ -214,8 +204,7 @@ TEST_F(DaemonButtons, APressStepsTheBacklightDownToItsRegisterAndTheLevelSurvive
     EXPECT_EQ(backlight_register_msb(), 3686 >> 4) << "the chip's brightness register";
     EXPECT_EQ(first_line(dir_ / "state" / "brightness"), "9/10");
     set_pressed(2, true);
-    at = ostd.wait_for_stderr("ostd: button recalibrate \\(long press\\): recalibration requested",
-                              30, at);
+    at = ostd.wait_for_stderr("ostd: recalibration started by the button \\(long press\\)", 30, at);
     set_pressed(2, false);
     ASSERT_NE(at, std::string::npos) << ostd.err();
     EXPECT_EQ(ostd.terminate(60), 0) << ostd.err();
