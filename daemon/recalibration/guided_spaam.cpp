@@ -44,7 +44,8 @@ std::string wrapped(const std::string& text) {
       lines.push_back(line);
       line.clear();
     }
-    line += (line.empty() ? "" : " ") + word;
+    if (!line.empty()) line += ' ';
+    line += word;
   }
   if (!line.empty()) lines.push_back(line);
   if (lines.size() > kMaxReasonLines) {
@@ -52,7 +53,10 @@ std::string wrapped(const std::string& text) {
     lines.back() += " ...";
   }
   std::string out;
-  for (const std::string& l : lines) out += (out.empty() ? "" : "\n") + l;
+  for (const std::string& l : lines) {
+    if (!out.empty()) out += '\n';
+    out += l;
+  }
   return out;
 }
 
@@ -247,9 +251,10 @@ void GuidedSpaam::confirm_locked(const Request& r, const Observation& observatio
       "target " + std::to_string(target_ + 1) + " of " + std::to_string(targets_.size());
   if (!observation.T_cam_marker) {
     ++refused_;
-    note_ = "NOT TAKEN: " + observation.problem;
-    log_lines_.push_back("confirmation of " + which + " by " + r.by +
-                         " refused: " + observation.problem + "; align again and confirm");
+    const std::string problem(observation.problem);
+    note_ = "NOT TAKEN: " + problem;
+    log_lines_.push_back("confirmation of " + which + " by " + r.by + " refused: " + problem +
+                         "; align again and confirm");
     return;
   }
   note_.clear();

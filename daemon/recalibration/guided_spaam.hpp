@@ -20,6 +20,7 @@
 #include <ostream>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <Eigen/Core>
@@ -35,9 +36,11 @@ namespace ostd::recalibration {
 struct Observation {
   int64_t t_capture_us = 0;
   // Case frame → camera (mm) of a pose fit to align with: verified, and not ambiguous.
-  // Empty when there is none, and then `problem` says why ("the marker is not in view").
+  // Empty when there is none, and then `problem` says why ("the marker is not in view");
+  // a view of text that outlives the call (the frame loop's are literals), so that a
+  // frame costs no allocation.
   std::optional<Eigen::Matrix4d> T_cam_marker;
-  std::string problem;
+  std::string_view problem;
 };
 
 // What the display shows for the recalibration.

@@ -1,5 +1,7 @@
-// The device tables of the config: [recovery], [exposure], [buttons], [brightness] read
-// into their structs, and each kind of mistake named with its line and what was expected.
+// The device tables of the config: [recovery], [exposure], [buttons], [brightness] and
+// [recalibration] read into their structs, and each kind of mistake named with its line
+// and what was expected.
+#include <array>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -100,6 +102,37 @@ TEST(DeviceConfig, EachMistakeIsNamedWithItsLine) {
   EXPECT_EQ(problems("[buttons]\nlong_press = 2\n"),
             std::vector<std::string>{"box.toml:2: buttons.long_press: unknown key; did you mean "
                                      "buttons.long_press_ms?"});
+}
+
+TEST(DeviceConfig, ReadsTheRecalibrationTableAndNamesItsMistakes) {
+  const Parsed<Config> p = parse_config_text(R"(
+    [recalibration]
+    targets_px = [[10, 20], [100, 20], [200, 20], [10, 200], [100, 200], [200, 200]]
+    max_rms_px = 1.5
+    point_mm = [0.0, -50.0, 21.0]
+  )",
+                                             "box.toml");
+  ASSERT_TRUE(p.value) << (p.problems.empty() ? "" : p.problems.front().to_string());
+  const RecalibrationConfig& r = p.value->recalibration;
+  ASSERT_EQ(r.targets_px.size(), 6u);
+  EXPECT_EQ(r.targets_px[3], (std::array<int, 2>{10, 200}));
+  EXPECT_EQ(r.max_rms_px, 1.5);
+  EXPECT_EQ(r.point_mm, (std::array<double, 3>{0.0, -50.0, 21.0}));
+
+  const auto one = [](std::string_view text, const std::string& expected) {
+    const std::vector<std::string> found = problems(text);
+    ASSERT_EQ(found.size(), 1u) << text;
+    EXPECT_NE(found[0].find(expected), std::string::npos) << found[0];
+  };
+  one("[recalibration]\ntargets_px = [[1, 2], [3, 4]]\n",
+      "box.toml:2: recalibration.targets_px: expected an array of at least 6 crosshair pixels");
+  one("[recalibration]\ntargets_px = [[1,2],[3,4],[5,6],[7,8],[9,10],[11, 2.5]]\n",
+      "box.toml:2: recalibration.targets_px[5][1]: expected an integer");
+  one("[recalibration]\ntargets_px = [[1,2],[3,4],[5,6],[7,8],[9,10],[11]]\n",
+      "recalibration.targets_px[5]: expected a pixel [u, v] (two integers)");
+  one("[recalibration]\nmax_rms_px = 0\n", "box.toml:2: recalibration.max_rms_px: expected");
+  one("[recalibration]\npoint_mm = [0, 0]\n",
+      "box.toml:2: recalibration.point_mm: expected an array of 3 numbers [x, y, z]");
 }
 
 TEST(BoardConfigs, EveryBoardsConfigIsValid) {
