@@ -246,7 +246,7 @@ TEST(ConfigErrors, UnknownTable) {
   EXPECT_EQ(only_problem("[network]\nport = 1\n"),
             "test.toml:1: network: unknown table; allowed at the top level: calibration, case, "
             "camera, tracking, filter, display, sim, run, drm, recovery, exposure, buttons, "
-            "brightness");
+            "brightness, recalibration");
   EXPECT_EQ(only_problem("[camera.extra]\n"),
             "test.toml:1: camera.extra: unknown table; "
             "allowed here: source, width, height, fps, "
@@ -528,7 +528,8 @@ TEST(ConfigHardening, AKeyOfTooManyDottedPartsIsRefusedAtItsLine) {
   EXPECT_EQ(
       only_problem(thirty_two + " = 1\n"),
       "test.toml:1: a: unknown table; allowed at the top level: calibration, case, "
-      "camera, tracking, filter, display, sim, run, drm, recovery, exposure, buttons, brightness");
+      "camera, tracking, filter, display, sim, run, drm, recovery, exposure, buttons, brightness, "
+      "recalibration");
 }
 
 TEST(ConfigHardening, DotsInValuesStringsAndCommentsAreNotKeyParts) {
@@ -542,7 +543,8 @@ TEST(ConfigHardening, DotsInValuesStringsAndCommentsAreNotKeyParts) {
   // A multi-line string may hold anything, a header-like line of dots included.
   EXPECT_EQ(only_problem("x = \"\"\"\n[" + many_dots + "]\n\"\"\"\n"),
             "test.toml:1: x: unknown key; allowed at the top level: calibration, case, camera, "
-            "tracking, filter, display, sim, run, drm, recovery, exposure, buttons, brightness");
+            "tracking, filter, display, sim, run, drm, recovery, exposure, buttons, brightness, "
+            "recalibration");
   EXPECT_EQ(only_problem("x = " + floats + "\n").rfind("test.toml:1: x: unknown key", 0), 0u);
 }
 
