@@ -212,7 +212,7 @@ TEST_F(ControlDaemon, BadRequestsGetAnErrorAndTheDaemonGoesOn) {
 bool crosshair_at(const fs::path& png, int u, int v) {
   const cv::Mat picture = cv::imread(png.string(), cv::IMREAD_COLOR);
   if (picture.empty()) return false;
-  const cv::Vec3b bgr = picture.at<cv::Vec3b>(v, u);
+  const cv::Vec3b& bgr = picture.at<cv::Vec3b>(v, u);
   return bgr[1] > 200 && bgr[2] < 50 && bgr[0] < 50;
 }
 

@@ -194,8 +194,8 @@ class RecalibrationE2e : public ::testing::Test {
       const recalibration::Progress p = guide.progress();
       if (p.phase == Phase::kAligning && p.target == 1 && !crosshair_seen) {
         const cv::Mat rgba = display->read_pixels();
-        const cv::Vec4b centre = rgba.at<cv::Vec4b>(60, 54);
-        const cv::Vec4b beside = rgba.at<cv::Vec4b>(60, 54 + overlay::kCrosshairArmPx + 2);
+        const cv::Vec4b& centre = rgba.at<cv::Vec4b>(60, 54);
+        const cv::Vec4b& beside = rgba.at<cv::Vec4b>(60, 54 + overlay::kCrosshairArmPx + 2);
         crosshair_seen = centre[1] == 255 && centre[0] == 0 && beside[1] == 0;
       }
     };
