@@ -1,5 +1,7 @@
 #include "tests/vm/gpio_sim.hpp"
 
+#include "tests/vm/guest_support.hpp"
+
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -11,13 +13,6 @@ namespace {
 namespace fs = std::filesystem;
 
 const fs::path kSim = "/sys/kernel/config/gpio-sim/ostd-buttons";
-
-std::string first_line(const fs::path& f) {
-  std::ifstream in(f);
-  std::string s;
-  std::getline(in, s);
-  return s;
-}
 
 }  // namespace
 

@@ -65,6 +65,13 @@ std::filesystem::path write_v4l2_config(const std::filesystem::path& dir, const 
   return file;
 }
 
+std::string first_line(const std::filesystem::path& file) {
+  std::ifstream in(file);
+  std::string s;
+  std::getline(in, s);
+  return s;
+}
+
 bool shell(const std::string& command) {
   return std::system(command.c_str()) == 0;
 }

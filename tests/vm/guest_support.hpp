@@ -40,6 +40,9 @@ std::filesystem::path write_v4l2_config(const std::filesystem::path& dir, const 
                                         const std::string& camera_extra = "",
                                         const std::string& tables = "");
 
+// The first line of a (sysfs) file, or "" when it cannot be read.
+std::string first_line(const std::filesystem::path& file);
+
 // Runs a shell command in the guest (modprobe, sysfs writes); true when it exits 0.
 bool shell(const std::string& command);
 

@@ -31,48 +31,63 @@ for m in fs/netfs/netfs net/9p/9pnet net/9p/9pnet_virtio fs/9p/9p fs/overlayfs/o
 done
 (cd "$ird" && find . | cpio -o -H newc --quiet | gzip -1) >"$out/initramfs.cpio.gz"
 
-rm -f "$out/guest.log"
 # A command line cannot hold spaces inside a value: hand the command over as a file.
 printf '%s\n' "$cmd" >"$out/command.sh"
 
-# TCG, as on the CI machines (no KVM); OSTD_VM_ACCEL=kvm where nested KVM works.
-accel=${OSTD_VM_ACCEL:-tcg}
-# The QEMU monitor on a loopback port, for screendumps the guest asks for: it writes
-# OUT/NAME.screendump and waits for OUT/NAME.ppm, the picture on the virtual screen.
-port=$((20000 + RANDOM % 20000))
-status=0
-timeout "${OSTD_VM_TIMEOUT_S:-1800}" qemu-system-x86_64 \
-  -machine q35,accel=$accel -cpu max -smp 2 -m "${OSTD_VM_MEM_MB:-2048}" \
-  -kernel "$kdir/root/boot/vmlinuz-$kver" -initrd "$out/initramfs.cpio.gz" \
-  -append "console=ttyS0 panic=-1 loglevel=4 ostd.run=$out/command.sh ostd.out=$out" \
-  -virtfs local,path=/,mount_tag=hostroot,security_model=none,readonly=on,multidevs=remap \
-  -virtfs local,path="$out",mount_tag=out,security_model=none \
-  -vga none -device virtio-gpu-pci \
-  -display none -monitor tcp:127.0.0.1:$port,server,nowait -serial file:"$out/guest.log" \
-  -nic none -no-reboot &
-qemu=$!
-while kill -0 "$qemu" 2>/dev/null; do
-  for request in "$out"/*.screendump; do
-    [ -e "$request" ] || continue
-    name=$(basename "$request" .screendump)
-    if exec 3<>"/dev/tcp/127.0.0.1/$port"; then
-      printf 'screendump %s\n' "$out/.$name.ppm" >&3
-      # Written when its size stops growing (the prompt QEMU answers with ends no line).
-      last=-1
-      for _ in $(seq 100); do
-        sleep 0.3
-        size=$(stat -c %s "$out/.$name.ppm" 2>/dev/null || echo -1)
-        [ "$size" -gt 0 ] && [ "$size" -eq "$last" ] && break
-        last=$size
-      done
-      exec 3>&-
-      mv "$out/.$name.ppm" "$out/$name.ppm" 2>/dev/null || true
-    fi
-    rm -f "$request"
+# Under TCG the 6.12 kernel now and then dies of an int3 while it patches its own code
+# across the two CPUs, seconds into the boot and before our init runs (seen once in
+# dozens of boots). That says nothing of ostd: such a boot is tried again, twice at most;
+# a panic after init started is a failure as any other.
+for attempt in 1 2 3; do
+  rm -f "$out/guest.log"
+
+  # TCG, as on the CI machines (no KVM); OSTD_VM_ACCEL=kvm where nested KVM works.
+  accel=${OSTD_VM_ACCEL:-tcg}
+  # The QEMU monitor on a loopback port, for screendumps the guest asks for: it writes
+  # OUT/NAME.screendump and waits for OUT/NAME.ppm, the picture on the virtual screen.
+  port=$((20000 + RANDOM % 20000))
+  status=0
+  timeout "${OSTD_VM_TIMEOUT_S:-1800}" qemu-system-x86_64 \
+    -machine q35,accel=$accel -cpu max -smp 2 -m "${OSTD_VM_MEM_MB:-2048}" \
+    -kernel "$kdir/root/boot/vmlinuz-$kver" -initrd "$out/initramfs.cpio.gz" \
+    -append "console=ttyS0 panic=-1 loglevel=4 ostd.run=$out/command.sh ostd.out=$out" \
+    -virtfs local,path=/,mount_tag=hostroot,security_model=none,readonly=on,multidevs=remap \
+    -virtfs local,path="$out",mount_tag=out,security_model=none \
+    -vga none -device virtio-gpu-pci \
+    -display none -monitor tcp:127.0.0.1:$port,server,nowait -serial file:"$out/guest.log" \
+    -nic none -no-reboot &
+  qemu=$!
+  while kill -0 "$qemu" 2>/dev/null; do
+    for request in "$out"/*.screendump; do
+      [ -e "$request" ] || continue
+      name=$(basename "$request" .screendump)
+      if exec 3<>"/dev/tcp/127.0.0.1/$port"; then
+        printf 'screendump %s\n' "$out/.$name.ppm" >&3
+        # Written when its size stops growing (the prompt QEMU answers with ends no line).
+        last=-1
+        for _ in $(seq 100); do
+          sleep 0.3
+          size=$(stat -c %s "$out/.$name.ppm" 2>/dev/null || echo -1)
+          [ "$size" -gt 0 ] && [ "$size" -eq "$last" ] && break
+          last=$size
+        done
+        exec 3>&-
+        mv "$out/.$name.ppm" "$out/$name.ppm" 2>/dev/null || true
+      fi
+      rm -f "$request"
+    done
+    sleep 0.2
   done
-  sleep 0.2
+  wait "$qemu" || status=$?
+  if [ -f "$out/guest.log" ] && grep -q "Kernel panic" "$out/guest.log" &&
+    ! grep -q "^ostd-vm:" "$out/guest.log" && [ "$attempt" -lt 3 ]; then
+    echo "vm-test: the guest's kernel panicked while booting (attempt $attempt), booting again" >&2
+    cp "$out/guest.log" "$out/guest-panic-$attempt.log"
+    status=0
+    continue
+  fi
+  break
 done
-wait "$qemu" || status=$?
 if [ "$status" -eq 124 ]; then
   echo "vm-test: the guest did not finish within ${OSTD_VM_TIMEOUT_S:-1800} s" >&2
 fi

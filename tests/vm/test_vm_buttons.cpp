@@ -38,13 +38,6 @@ using controls::PressKind;
 
 const fs::path kBacklight = "/sys/class/backlight/arctic_bl";
 
-std::string first_line(const fs::path& f) {
-  std::ifstream in(f);
-  std::string s;
-  std::getline(in, s);
-  return s;
-}
-
 std::string sim_chip() {
   return gpio_sim_chip();
 }

@@ -19,18 +19,12 @@
 #include "daemon/common/error.hpp"
 #include "daemon/controls/brightness.hpp"
 #include "tests/e2e/ostd_process.hpp"
+#include "tests/vm/guest_support.hpp"
 
 namespace ostd::vm {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::string first_line(const fs::path& f) {
-  std::ifstream in(f);
-  std::string s;
-  std::getline(in, s);
-  return s;
-}
 
 // The PCA9685's i2c device ("N-0040") on the stub's bus, or "".
 std::string pca9685_device() {
