@@ -11,13 +11,8 @@ set -euo pipefail
 image=$1; src=$(cd "$(dirname "$0")/.." && pwd)
 t=$(mktemp -d /tmp/ostd-rpi4-check.XXXXXX)
 trap 'rm -rf "$t"' EXIT
-fails=0; passes=0
-check() {
-  local name=$1; shift
-  if "$@"; then passes=$((passes + 1)); echo "PASS $name"
-  else fails=$((fails + 1)); echo "FAIL $name"; fi
-}
-has() { grep -q -- "$2" "$1"; }
+# shellcheck source=firmware/checks.sh
+source "$(dirname "$0")/checks.sh"
 
 sfdisk --json "$image" >"$t/table.json"
 part() {  # part N FIELD: a field of partition N of the table

@@ -24,13 +24,8 @@ cleanup() {
   wait 2>/dev/null || true
 }
 trap cleanup EXIT
-fails=0; passes=0
-check() {
-  local name=$1; shift
-  if "$@"; then passes=$((passes + 1)); echo "PASS $name"
-  else fails=$((fails + 1)); echo "FAIL $name"; fi
-}
-has() { grep -q -- "$2" "$1"; }
+# shellcheck source=firmware/checks.sh
+source "$(dirname "$0")/checks.sh"
 # Runs a command with its output in FILE (so that a check's own line is not in there).
 run_to() { local f=$1; shift; "$@" >"$f" 2>&1; }
 hasnt() { ! grep -q -- "$2" "$1"; }

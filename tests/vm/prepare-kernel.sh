@@ -78,6 +78,28 @@ src_deb=$(ls "$cache/debs/linux-source-6.12_${version:-}"*.deb 2>/dev/null | sor
 headers="$dir/root/usr/src/linux-headers-$kver"
 sed -i "s#^include /usr/src/#include $dir/root/usr/src/#" "$headers/Makefile"
 
+# Builds the out-of-tree module in folder $1 (its sources and Kbuild or Makefile in it)
+# against the headers, with the make variables after $2, and installs $2.ko where the
+# guest's modprobe looks. No BTF for our modules: it needs pahole, and no test reads it.
+build_module() {
+  local build=$1 module=$2
+  shift 2
+  log "building $module.ko"
+  make -s -C "$headers" M="$build" CONFIG_DEBUG_INFO_BTF_MODULES= "$@" modules >&2
+  mkdir -p "$dir/root/lib/modules/$kver/extra"
+  cp "$build/$module.ko" "$dir/root/lib/modules/$kver/extra/"
+}
+
+# A module of the kernel's own sources $3..., unpatched, built with tests/vm/$1.Kbuild.
+build_kbuild_module() {
+  local build="$dir/build/$1" module=$2
+  shift 2
+  mkdir -p "$build"
+  cp "$@" "$build/"
+  cp "$here/${build##*/}.Kbuild" "$build/Kbuild"
+  build_module "$build" "$module"
+}
+
 # From the kernel source only the files of the modules Debian does not build.
 log "unpacking the gpio-sim, backlight, PWM and vimc sources from linux-source-6.12"
 dpkg-deb --fsys-tarfile "$src_deb" | tar -xO --wildcards './usr/src/linux-source-6.12.tar.xz' |
@@ -98,32 +120,16 @@ grep -q 'handle_simple_irq(irq_to_desc(irqnum));' "$build/irq_sim.c" ||
   { log "irq_sim.c of $kver has changed: the one-line patch no longer applies"; exit 1; }
 sed -i 's/handle_simple_irq(irq_to_desc(irqnum));/generic_handle_irq_safe(irqnum);/' "$build/irq_sim.c"
 cp "$here/gpio-sim.Kbuild" "$build/Kbuild"
-log "building gpio-sim.ko"
-# No BTF for our module: it needs pahole, and nothing in the tests reads it.
-make -s -C "$headers" M="$build" CONFIG_DEBUG_INFO_BTF_MODULES= modules >&2
-mkdir -p "$dir/root/lib/modules/$kver/extra"
-cp "$build/gpio-sim.ko" "$dir/root/lib/modules/$kver/extra/"
+build_module "$build" gpio-sim
 
 # A backlight for the brightness tests: the ArcticSand LED driver of the kernel, unpatched,
 # on i2c-stub's simulated SMBus (Debian builds neither it nor any other backlight that
 # can be instantiated without a device tree).
-build="$dir/build/backlight"
-mkdir -p "$build"
-cp "$dir/src/drivers/video/backlight/arcxcnn_bl.c" "$here/backlight.Kbuild" "$build/"
-mv "$build/backlight.Kbuild" "$build/Kbuild"
-log "building arcxcnn_bl.ko"
-make -s -C "$headers" M="$build" CONFIG_DEBUG_INFO_BTF_MODULES= modules >&2
-cp "$build/arcxcnn_bl.ko" "$dir/root/lib/modules/$kver/extra/"
+build_kbuild_module backlight arcxcnn_bl "$dir/src/drivers/video/backlight/arcxcnn_bl.c"
 
 # A PWM controller for the brightness on a PWM channel: the PCA9685 driver, unpatched, on
 # i2c-stub too (Debian's kernel builds no PWM driver that needs no real hardware).
-build="$dir/build/pwm"
-mkdir -p "$build"
-cp "$dir/src/drivers/pwm/pwm-pca9685.c" "$here/pwm.Kbuild" "$build/"
-mv "$build/pwm.Kbuild" "$build/Kbuild"
-log "building pwm-pca9685.ko"
-make -s -C "$headers" M="$build" CONFIG_DEBUG_INFO_BTF_MODULES= modules >&2
-cp "$build/pwm-pca9685.ko" "$dir/root/lib/modules/$kver/extra/"
+build_kbuild_module pwm pwm-pca9685 "$dir/src/drivers/pwm/pwm-pca9685.c"
 
 # A camera for the libcamera: source: the kernel's virtual media-controller camera vimc,
 # unpatched, with its own Makefile (CONFIG_VIDEO_VIMC is not set in Debian's kernel, but
@@ -131,9 +137,7 @@ cp "$build/pwm-pca9685.ko" "$dir/root/lib/modules/$kver/extra/"
 build="$dir/build/vimc"
 mkdir -p "$build"
 cp "$dir/src/drivers/media/test-drivers/vimc/"*.[ch] "$dir/src/drivers/media/test-drivers/vimc/Makefile" "$build/"
-log "building vimc.ko"
-make -s -C "$headers" M="$build" CONFIG_VIDEO_VIMC=m CONFIG_DEBUG_INFO_BTF_MODULES= modules >&2
-cp "$build/vimc.ko" "$dir/root/lib/modules/$kver/extra/"
+build_module "$build" vimc CONFIG_VIDEO_VIMC=m
 /usr/sbin/depmod -b "$dir/root" "$kver"
 
 touch "$dir/.ready-$recipe"
