@@ -15,4 +15,5 @@ add_subdirectory(recalibration)  # the guided SPAAM recalibration with the butto
 if(OSTD_BENCH)
   add_subdirectory(bench)      # the accuracy experiment and the tracking benchmark
 endif()
-add_subdirectory(app)          # frame loop, status, command line, the ostd binary
+add_subdirectory(runtime)      # session, devices, frame loop, watcher, service
+add_subdirectory(commands)     # the command line and the ostd binary

@@ -15,7 +15,7 @@ add_subdirectory(exposure)
 add_subdirectory(controls)
 add_subdirectory(overlay)
 add_subdirectory(volume)
-add_subdirectory(app)       # the daemon's logic that needs no devices
+add_subdirectory(runtime)   # the frame loop's logic that needs no devices
 add_subdirectory(recalibration)  # the guided recalibration with the buttons
 add_subdirectory(e2e)
 add_subdirectory(control)   # the control socket and ostdctl

@@ -1,5 +1,5 @@
 #pragma once
-// The frame loop's status line (one a second on stderr, see daemon/app/frame_loop.cpp) read
+// The frame loop's status line (one a second on stderr, see daemon/runtime/frame_loop.cpp) read
 // back into numbers, so that the journal gets them as fields and the control socket can
 // answer with them, from the one place the loop reports them.
 #include <optional>

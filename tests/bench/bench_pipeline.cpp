@@ -7,10 +7,10 @@
 #include <filesystem>
 #include <random>
 
-#include "daemon/app/session.hpp"
 #include "daemon/bench/sim_frames.hpp"
 #include "daemon/capture/frame_source.hpp"
 #include "daemon/model/calibration.hpp"
+#include "daemon/runtime/session.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
 #include "daemon/tracking/pose_filter.hpp"
 #include "overlay/display.hpp"
@@ -22,7 +22,7 @@ namespace {
 using namespace ostd;
 
 config::Config shipped_config() {
-  return app::load_config(std::filesystem::path(OSTD_SOURCE_DIR) / "config/ostd.toml");
+  return runtime::load_config(std::filesystem::path(OSTD_SOURCE_DIR) / "config/ostd.toml");
 }
 
 void BM_SimCapture640x480(benchmark::State& state) {
@@ -38,8 +38,8 @@ BENCHMARK(BM_SimCapture640x480)->Unit(benchmark::kMillisecond);
 // full size; with the example case's one marker, or its four-marker board.
 void track_benchmark(benchmark::State& state, bool daemon_options, const char* case_file) {
   config::Config cfg = shipped_config();
-  const config::Case c =
-      app::load_case(std::filesystem::path(OSTD_SOURCE_DIR) / case_file, cfg.tracking.dictionary);
+  const config::Case c = runtime::load_case(std::filesystem::path(OSTD_SOURCE_DIR) / case_file,
+                                            cfg.tracking.dictionary);
   auto source = capture::open_source("sim:", cfg.camera, cfg.sim, cfg.tracking, c.markers);
   const capture::Frame frame = *source->next();
   tracking::TrackerOptions options;
@@ -73,8 +73,8 @@ BENCHMARK(BM_Track640x480FullFrame)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TrackBoard640x480)->Unit(benchmark::kMillisecond);
 
 void BM_RenderExampleCase430x240(benchmark::State& state) {
-  const app::Session session =
-      app::load_session(std::filesystem::path(OSTD_SOURCE_DIR) / "config/ostd.toml");
+  const runtime::Session session =
+      runtime::load_session(std::filesystem::path(OSTD_SOURCE_DIR) / "config/ostd.toml");
   auto display = overlay::open_offscreen_display(session.calibration.display_width,
                                                  session.calibration.display_height);
   overlay::Renderer renderer(*display, session.scene);

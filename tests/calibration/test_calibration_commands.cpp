@@ -13,11 +13,11 @@
 #include <gtest/gtest.h>
 #include <CLI/CLI.hpp>
 
-#include "daemon/app/calibration_commands.hpp"
 #include "daemon/calibration/calibration_store.hpp"
+#include "daemon/commands/calibration_commands.hpp"
 #include "tests/calibration/file_helpers.hpp"
 
-namespace ostd::app {
+namespace ostd::commands {
 namespace {
 
 namespace fs = std::filesystem;
@@ -198,4 +198,4 @@ TEST_F(CalibrationCommands, UsageAndConfigurationErrors) {
 }
 
 }  // namespace
-}  // namespace ostd::app
+}  // namespace ostd::commands

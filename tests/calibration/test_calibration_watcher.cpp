@@ -10,10 +10,10 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "daemon/app/calibration_watcher.hpp"
 #include "daemon/calibration/calibration_file.hpp"
+#include "daemon/runtime/calibration_watcher.hpp"
 
-namespace ostd::app {
+namespace ostd::runtime {
 namespace {
 
 namespace fs = std::filesystem;
@@ -179,4 +179,4 @@ TEST_F(Watcher, ARefusalAtALineOfTheFileSaysTheLine) {
 }
 
 }  // namespace
-}  // namespace ostd::app
+}  // namespace ostd::runtime

@@ -32,11 +32,11 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "daemon/app/calibrate_camera_command.hpp"
 #include "daemon/calibration/calibration_file.hpp"
 #include "daemon/calibration/calibration_report.hpp"
 #include "daemon/calibration/calibration_store.hpp"
 #include "daemon/calibration/camera_calibration.hpp"
+#include "daemon/commands/calibrate_camera_command.hpp"
 #include "daemon/common/aruco_dictionary.hpp"
 #include "daemon/common/error.hpp"
 #include "tests/calibration/board_views.hpp"
@@ -582,7 +582,7 @@ CliRun run_cli(std::vector<std::string> argv) {
   CLI::App app{"ostd"};
   CLI::App* calibrate = app.add_subcommand("calibrate", "Calibrations");
   CliRun run;
-  ostd::app::add_calibrate_camera_command(*calibrate, run.status);
+  ostd::commands::add_calibrate_camera_command(*calibrate, run.status);
   argv.insert(argv.begin(), "ostd");
   std::vector<char*> c_argv;
   c_argv.reserve(argv.size());

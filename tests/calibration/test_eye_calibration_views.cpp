@@ -21,12 +21,12 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "daemon/app/calibrate_eye_command.hpp"
-#include "daemon/app/calibrate_spaam_command.hpp"
 #include "daemon/calibration/calibration_file.hpp"
 #include "daemon/calibration/eye_calibration_views.hpp"
 #include "daemon/calibration/spaam_points.hpp"
 #include "daemon/capture/sim_scene.hpp"
+#include "daemon/commands/calibrate_eye_command.hpp"
+#include "daemon/commands/calibrate_spaam_command.hpp"
 #include "daemon/common/error.hpp"
 #include "daemon/model/eye_calibration.hpp"
 #include "daemon/model/eye_camera_solver.hpp"
@@ -459,8 +459,8 @@ struct Cli {
   int status = -1;
   Cli() {
     app.require_subcommand(1);
-    app::add_calibrate_eye_command(*calibrate, status);
-    app::add_calibrate_spaam_command(*calibrate, status);
+    commands::add_calibrate_eye_command(*calibrate, status);
+    commands::add_calibrate_spaam_command(*calibrate, status);
   }
   // Parses as main() does; returns the CLI11 exit code of a parse error, or -2 when none.
   int parse(std::vector<std::string> args) {

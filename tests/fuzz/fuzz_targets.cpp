@@ -6,10 +6,10 @@
 
 #include <opencv2/core.hpp>
 
-#include "daemon/app/pose_json.hpp"
 #include "daemon/calibration/calibration_file.hpp"
 #include "daemon/calibration/spaam_points.hpp"
 #include "daemon/capture/file_sources.hpp"
+#include "daemon/commands/pose_json.hpp"
 #include "daemon/common/error.hpp"
 #include "daemon/config/config_parser.hpp"
 #include "overlay/mesh.hpp"
@@ -116,7 +116,7 @@ bool obj_target(std::string_view input) {
 bool pose_target(std::string_view input) {
   Eigen::Matrix4d T;
   try {
-    T = app::parse_pose_json(input, "fuzz.json");
+    T = commands::parse_pose_json(input, "fuzz.json");
   } catch (const Error& e) {
     check_refusal(e, "fuzz.json: ");
     return false;

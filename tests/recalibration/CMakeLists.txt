@@ -9,6 +9,6 @@ gtest_discover_tests(test_guided_spaam TEST_PREFIX "recalibration.")
 
 add_executable(test_recalibration_e2e test_recalibration_e2e.cpp)
 target_link_libraries(test_recalibration_e2e PRIVATE
-  ostd_app ostd_recalibration ostd_wearer_model ostd_e2e_process ostd_opencv GTest::gtest_main)
+  ostd_runtime ostd_recalibration ostd_wearer_model ostd_e2e_process ostd_opencv GTest::gtest_main)
 gtest_discover_tests(test_recalibration_e2e TEST_PREFIX "recalibration." DISCOVERY_TIMEOUT 30
   PROPERTIES TIMEOUT 300)

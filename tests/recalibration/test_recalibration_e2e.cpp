@@ -17,14 +17,14 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "daemon/app/calibration_watcher.hpp"
-#include "daemon/app/frame_loop.hpp"
 #include "daemon/calibration/calibration_file.hpp"
 #include "daemon/calibration/calibration_store.hpp"
 #include "daemon/calibration/spaam_points.hpp"
 #include "daemon/capture/sim_scene.hpp"
 #include "daemon/common/clock.hpp"
 #include "daemon/recalibration/guided_spaam.hpp"
+#include "daemon/runtime/calibration_watcher.hpp"
+#include "daemon/runtime/frame_loop.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
 #include "overlay/display.hpp"
 #include "overlay/renderer.hpp"
@@ -172,7 +172,7 @@ class RecalibrationE2e : public ::testing::Test {
     const config::TrackingConfig tracking;
     tracking::MarkerTracker tracker(tracking, calibration.camera, calibration.distortion,
                                     tracking::tracker_options(tracking));
-    app::CalibrationReloader reloader(file, tracking, log);
+    runtime::CalibrationReloader reloader(file, tracking, log);
     recalibration::StoreSink store(file);
     GuidedSpaam guide({}, calibration.display_width, calibration.display_height, store, log);
     ScriptedWearer wearer(script, guide);
@@ -181,7 +181,7 @@ class RecalibrationE2e : public ::testing::Test {
         overlay::open_offscreen_display(calibration.display_width, calibration.display_height);
     overlay::Renderer renderer(*display, {});
 
-    app::LoopOptions options;
+    runtime::LoopOptions options;
     options.status = &log;
     options.calibration_reloader = &reloader;
     options.recalibration_guide = &guide;
@@ -189,7 +189,7 @@ class RecalibrationE2e : public ::testing::Test {
       if (const std::optional<PressKind> press = wearer.press()) guide.button(*press);
       return 1.0;
     };
-    options.after_frame = [&](const app::LoopSummary&) {
+    options.after_frame = [&](const runtime::LoopSummary&) {
       // The picture shows what the guidance says: the first target's crosshair.
       const recalibration::Progress p = guide.progress();
       if (p.phase == Phase::kAligning && p.target == 1 && !crosshair_seen) {
@@ -200,7 +200,8 @@ class RecalibrationE2e : public ::testing::Test {
       }
     };
     const std::atomic<bool> stop{false};
-    summary = app::run_frame_loop(camera, tracker, calibration, *display, renderer, options, stop);
+    summary =
+        runtime::run_frame_loop(camera, tracker, calibration, *display, renderer, options, stop);
     last = guide.progress().last;
     alignments_used = static_cast<int>(guide.alignments().size());
     truth = wearer.wearer.P_display_cam();
@@ -209,7 +210,7 @@ class RecalibrationE2e : public ::testing::Test {
 
   fs::path dir, file;
   std::string before, last;
-  app::LoopSummary summary;
+  runtime::LoopSummary summary;
   bool crosshair_seen = false;
   int alignments_used = 0;
   Eigen::Matrix<double, 3, 4> truth;

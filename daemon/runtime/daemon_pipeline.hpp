@@ -1,0 +1,46 @@
+#pragma once
+// The objects `ostd run` runs its frame loop with, built from a loaded session in one
+// place, so that the soak benchmark measures exactly the daemon and not a copy of it
+// that has fallen behind.
+#include <memory>
+#include <ostream>
+
+#include "daemon/capture/frame_source.hpp"
+#include "daemon/controls/device_controls.hpp"
+#include "daemon/exposure/marker_exposure.hpp"
+#include "daemon/recalibration/guided_spaam.hpp"
+#include "daemon/runtime/calibration_watcher.hpp"
+#include "daemon/runtime/frame_loop.hpp"
+#include "daemon/runtime/session.hpp"
+#include "daemon/tracking/marker_tracker.hpp"
+#include "overlay/display.hpp"
+#include "overlay/renderer.hpp"
+
+namespace ostd::runtime {
+
+// Built in this order: the reloader right after the session's load, so that a
+// calibration replaced while the camera and the display open is noticed (its first poll
+// compares the file with what was loaded); then the buttons and the recalibration,
+// camera, tracker, display and renderer.
+// Throws ostd::Error naming the device or file that failed.
+struct DaemonPipeline {
+  DaemonPipeline(const Session& session, std::ostream& log);
+
+  CalibrationReloader reloader;
+  controls::DeviceControls devices;  // buttons and brightness
+  // The guided recalibration: its result goes through the store of the configured
+  // calibration file, which `reloader` then takes into use.
+  recalibration::StoreSink calibration_store;
+  recalibration::GuidedSpaam recalibrator;
+  exposure::ExposureLoop exposure;  // set on every camera the source opens
+  std::unique_ptr<capture::FrameSource> source;
+  tracking::MarkerTracker tracker;
+  std::unique_ptr<overlay::Display> display;
+  overlay::Renderer renderer;
+};
+
+// The loop options of the session's config ([run], [display], [filter], camera.fps),
+// with the pipeline's reloader and status lines to `status`.
+LoopOptions loop_options(const config::Config& cfg, DaemonPipeline& pipeline, std::ostream* status);
+
+}  // namespace ostd::runtime
