@@ -64,6 +64,20 @@ struct CaseVolume {
   int max_side = 256;  // voxels per side after reduction at load (the GPU's 3-D texture)
 };
 
+// The planned implant and the drilling it asks for: the case file's [plan] table. The
+// pilot hole runs from `entry_mm` (where the drill meets the bone) to `apex_mm` (its
+// deepest point), both in the case frame; the trainee's hole is measured against it.
+struct CasePlan {
+  std::array<double, 3> entry_mm{};
+  std::array<double, 3> apex_mm{};
+  double diameter_mm = 0;  // the implant's
+  double length_mm = 0;    // the implant's; the hole's depth is |apex − entry|
+  // The drill tip may come no closer than this to the nerve; closer sounds the alarm.
+  double safety_margin_mm = 2.0;
+  // The case object (its mesh) that is the nerve the margin is kept from.
+  std::string nerve_object = "nerve_canal";
+};
+
 struct Case {
   std::filesystem::path file;
   std::string name;
@@ -72,6 +86,7 @@ struct Case {
   // Empty: no layout in the case file; the markers of [tracking] marker_ids are then
   // alternatives, each at the case frame's origin, and the first one seen carries the pose.
   std::vector<LayoutMarker> markers;
+  std::optional<CasePlan> plan;  // no [plan] table: a case to look at, not to drill
 };
 
 }  // namespace ostd::config
