@@ -20,7 +20,7 @@ DEPS := build-essential cmake ninja-build pkg-config \
         python3-nibabel \
         libgtest-dev libgmock-dev libbenchmark-dev \
         clang-format clang-tidy cppcheck opencv-doc \
-        libsystemd-dev libarchive-dev systemd-container openssh-server openssh-client \
+        libsystemd-dev libarchive-dev libsqlite3-dev libcairo2-dev systemd-container openssh-server openssh-client \
         debhelper lintian fakeroot
 # From bookworm-backports, because bookworm's own are too old (libgpiod 1.6 has the v1
 # API; libcamera 0.0.3 predates the API of 0.3 that the libcamera: source uses, and its

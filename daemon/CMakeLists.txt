@@ -12,6 +12,7 @@ add_subdirectory(service)      # sd_notify and the journal's fields
 add_subdirectory(control)      # the control socket and ostdctl
 add_subdirectory(push)         # bundles and releases for ostd push
 add_subdirectory(recalibration)  # the guided SPAAM recalibration with the buttons
+add_subdirectory(sessions)     # training sessions recorded, read back
 if(OSTD_BENCH)
   add_subdirectory(bench)      # the accuracy experiment and the tracking benchmark
 endif()

@@ -17,6 +17,7 @@ add_subdirectory(overlay)
 add_subdirectory(volume)
 add_subdirectory(runtime)   # the frame loop's logic that needs no devices
 add_subdirectory(recalibration)  # the guided recalibration with the buttons
+add_subdirectory(sessions)  # session files
 add_subdirectory(e2e)
 add_subdirectory(control)   # the control socket and ostdctl
 add_subdirectory(push)      # ostd push through a real sshd

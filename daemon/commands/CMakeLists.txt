@@ -13,9 +13,10 @@ add_library(ostd_commands
   push_commands.cpp
   render_command.cpp
   run_command.cpp
+  session_commands.cpp
   track_command.cpp)
 target_link_libraries(ostd_commands
-  PUBLIC ostd_runtime ostd_pose_json ostd_push ostd_common nlohmann_json::nlohmann_json
+  PUBLIC ostd_runtime ostd_session_replay ostd_pose_json ostd_push ostd_common nlohmann_json::nlohmann_json
          CLI11::CLI11)
 
 # `ostd bench` (with its soak run of the daemon's pipeline) only with OSTD_BENCH: the

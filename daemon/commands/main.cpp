@@ -12,6 +12,7 @@
 #include "daemon/commands/calibration_commands.hpp"
 #include "daemon/commands/commands.hpp"
 #include "daemon/commands/push_commands.hpp"
+#include "daemon/commands/session_commands.hpp"
 #include "daemon/runtime/session.hpp"
 
 #ifndef OSTD_VERSION
@@ -80,6 +81,7 @@ int ostd_main(int argc, char** argv) {
   ostd::commands::add_calibrate_spaam_command(*cmd_calibrate, status);
   ostd::commands::add_calibration_commands(app, status);
   ostd::commands::add_push_commands(app, status);
+  ostd::commands::add_session_commands(app, status);
 #ifdef OSTD_WITH_BENCH
   ostd::commands::add_bench_commands(app, status);
 #endif
