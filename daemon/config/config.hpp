@@ -98,6 +98,25 @@ struct RunConfig {
   bool operator==(const RunConfig&) const = default;
 };
 
+// [session] — the training session `ostd run` records (daemon/sessions/session_file.hpp):
+// every frame's poses and guidance, the events, and now and then the camera's picture.
+struct SessionConfig {
+  bool record = true;
+  // Where session files go; "" = $STATE_DIRECTORY/sessions (systemd's StateDirectory=)
+  // when set, else sessions are not recorded.
+  std::filesystem::path dir;
+  std::string trainee;  // a name or an id, written into the session; "" = not given
+  // Keep every Nth camera picture (grey JPEG, ~25 kB at 640×480), for the eye view; 0 = none.
+  int picture_every = 30;
+  // A session file stops growing here (the recording stops, not the overlay), and never
+  // takes the last 64 MB of its file system, which calibrations and pushes need.
+  int max_mb = 200;
+  // When a session starts, the oldest session files go until the folder holds at most this.
+  int keep_mb = 300;
+
+  bool operator==(const SessionConfig&) const = default;
+};
+
 // ---------------------------------------------------------------------------------------
 // The box's devices: camera recovery, exposure, buttons and brightness.
 
@@ -184,6 +203,7 @@ struct Config {
   DisplayConfig display;
   SimConfig sim;
   RunConfig run;
+  SessionConfig session;
   RecoveryConfig recovery;
   ExposureConfig exposure;
   ButtonsConfig buttons;

@@ -245,6 +245,35 @@ void read_sim(Checker& c, TableReader t, SimConfig& sim) {
   t.finish();
 }
 
+void read_session(Checker& c, TableReader t, SessionConfig& session) {
+  t.field("record", [&](const toml::node& n, const std::string& key) {
+    set(session.record, c.boolean(n, key));
+  });
+  t.field("dir", [&](const toml::node& n, const std::string& key) {
+    // Kept as written: an absolute folder of the box, like brightness.state_dir.
+    constexpr std::string_view kWhat = "an absolute folder (\"\" = $STATE_DIRECTORY/sessions)";
+    const auto s = c.string(n, key, kWhat);
+    if (s && !s->empty() && !fs::path(*s).is_absolute()) {
+      c.expected(n, key, kWhat);
+      return;
+    }
+    set(session.dir, s);
+  });
+  t.field("trainee", [&](const toml::node& n, const std::string& key) {
+    set(session.trainee, c.string(n, key, "a trainee's name or id (\"\" = not given)"));
+  });
+  t.field("picture_every", [&](const toml::node& n, const std::string& key) {
+    set(session.picture_every, c.integer(n, key, from_to(0, 10000), "0 = no pictures"));
+  });
+  t.field("max_mb", [&](const toml::node& n, const std::string& key) {
+    set(session.max_mb, c.integer(n, key, from_to(1, 1000000)));
+  });
+  t.field("keep_mb", [&](const toml::node& n, const std::string& key) {
+    set(session.keep_mb, c.integer(n, key, from_to(0, 1000000), "0 = keep none but the new one"));
+  });
+  t.finish();
+}
+
 void read_run(Checker& c, TableReader t, RunConfig& run) {
   t.field("frames", [&](const toml::node& n, const std::string& key) {
     set(run.frames, c.integer(n, key, at_least(0)));
@@ -476,6 +505,7 @@ Config read_config(Checker& c, const toml::table& root) {
   read_display(c, TableReader(c, top.table("display"), "display"), config.display);
   read_sim(c, TableReader(c, top.table("sim"), "sim"), config.sim);
   read_run(c, TableReader(c, top.table("run"), "run"), config.run);
+  read_session(c, TableReader(c, top.table("session"), "session"), config.session);
   read_devices(c, top, config);
   top.finish();
   return config;

@@ -10,8 +10,10 @@ add_library(ostd_runtime
   render_quality.cpp
   scan_loading.cpp
   service_runtime.cpp
-  session.cpp)
+  session.cpp
+  session_recording.cpp)
 target_link_libraries(ostd_runtime
   PUBLIC ostd_config ostd_calibration ostd_model ostd_capture ostd_tracking ostd_overlay
          ostd_volume ostd_service ostd_control ostd_exposure ostd_controls ostd_recalibration
+         ostd_sessions
          ostd_common ostd_opencv Eigen3::Eigen)

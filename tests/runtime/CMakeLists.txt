@@ -1,4 +1,9 @@
-# The daemon's own logic that needs neither devices nor GL: built from its sources alone.
+# The render quality needs neither devices nor GL: built from its sources alone.
 add_executable(test_render_quality test_render_quality.cpp ${OSTD_SOURCE_DIR}/daemon/runtime/render_quality.cpp)
 target_link_libraries(test_render_quality PRIVATE GTest::gtest_main)
 gtest_discover_tests(test_render_quality TEST_PREFIX "runtime." DISCOVERY_TIMEOUT 30)
+
+# The daemon's session recording: folders, names, room, and the log when it cannot record.
+add_executable(test_session_recording test_session_recording.cpp)
+target_link_libraries(test_session_recording PRIVATE ostd_runtime ostd_sessions GTest::gtest_main)
+gtest_discover_tests(test_session_recording TEST_PREFIX "runtime." DISCOVERY_TIMEOUT 30)
