@@ -1,9 +1,41 @@
 #include "daemon/runtime/daemon_pipeline.hpp"
 
+#include "daemon/calibration/calibration_store.hpp"
 #include "daemon/common/clock.hpp"
 #include "daemon/runtime/output_devices.hpp"
+#include "daemon/runtime/service_runtime.hpp"
 
 namespace ostd::runtime {
+namespace {
+
+// The session file's facts of this generation: the files it runs on and their versions.
+sessions::SessionInfo session_info(const Session& session) {
+  std::string calibration_id = "current";
+  try {
+    const calibration::CalibrationStore store(session.config.calibration_file);
+    for (const calibration::StoreEntry& e : store.list().history)
+      if (e.current) {
+        calibration_id = e.id;
+        break;
+      }
+  } catch (const std::exception&) {
+    // A store that cannot be listed leaves the id as "current": the session still records.
+  }
+  const model::Calibration& c = session.calibration;
+  return {
+      {std::string(sessions::kInfoConfigFile), session.config.file.string()},
+      {std::string(sessions::kInfoConfigVersion), file_version(session.config.file)},
+      {std::string(sessions::kInfoCaseFile), session.case_description.file.string()},
+      {std::string(sessions::kInfoCaseName), session.case_description.name},
+      {std::string(sessions::kInfoCaseVersion), file_version(session.case_description.file)},
+      {std::string(sessions::kInfoCalibrationFile), session.config.calibration_file.string()},
+      {std::string(sessions::kInfoCalibrationId), calibration_id},
+      {std::string(sessions::kInfoDisplaySize),
+       std::to_string(c.display_width) + "x" + std::to_string(c.display_height)},
+  };
+}
+
+}  // namespace
 
 DaemonPipeline::DaemonPipeline(const Session& session, std::ostream& log)
     : reloader(session.config.calibration_file, session.config.tracking, log,
@@ -22,6 +54,7 @@ DaemonPipeline::DaemonPipeline(const Session& session, std::ostream& log)
       display(open_display(session.config.display, session.calibration)),
       renderer(*display, session.scene, session.volume) {
   if (!session.volume_summary.empty()) log << "ostd: " << session.volume_summary << std::endl;
+  recording = SessionRecording::start(session.config.session, session_info(session), log);
 }
 
 LoopOptions loop_options(const config::Config& cfg, DaemonPipeline& pipeline,
@@ -51,6 +84,12 @@ LoopOptions loop_options(const config::Config& cfg, DaemonPipeline& pipeline,
                                        capture::FrameSource& source) {
     pipeline.exposure.update(frame, tracked, source);
   };
+  if (pipeline.recording) {
+    options.on_frame = [&pipeline](const sessions::FrameSample& sample,
+                                   const capture::Frame* camera) {
+      pipeline.recording->frame(sample, camera != nullptr ? camera->gray : cv::Mat());
+    };
+  }
   return options;
 }
 

@@ -12,6 +12,7 @@
 #include "daemon/runtime/calibration_watcher.hpp"
 #include "daemon/runtime/frame_loop.hpp"
 #include "daemon/runtime/session.hpp"
+#include "daemon/runtime/session_recording.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
 #include "overlay/display.hpp"
 #include "overlay/renderer.hpp"
@@ -37,6 +38,9 @@ struct DaemonPipeline {
   tracking::MarkerTracker tracker;
   std::unique_ptr<overlay::Display> display;
   overlay::Renderer renderer;
+  // This generation's training session (a new config or case is a new session); null
+  // when not recorded ([session], daemon/runtime/session_recording.hpp).
+  std::unique_ptr<SessionRecording> recording;
 };
 
 // The loop options of the session's config ([run], [display], [filter], camera.fps),

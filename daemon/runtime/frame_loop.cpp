@@ -20,6 +20,7 @@
 #include "daemon/runtime/calibration_watcher.hpp"
 #include "daemon/runtime/latency_stats.hpp"
 #include "daemon/runtime/render_quality.hpp"
+#include "daemon/sessions/replay.hpp"
 #include "daemon/tracking/pose_filter.hpp"
 
 namespace ostd::runtime {
@@ -274,8 +275,18 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
         options.recalibration_guide->observe(none, calibration);
       }
       renderer.draw(down);
-      display.present();
+      const int64_t t_down_shown = display.present();
       note_output(display, options.status, output_problem);
+      if (options.on_frame) {
+        sessions::FrameSample sample;
+        sample.frame = summary.frames + summary.no_camera;
+        sample.t_capture_us = monotonic_us();
+        sample.t_present_us = output_problem.empty() ? t_down_shown : 0;
+        sample.jaw.state = sessions::BodyState::kNoCamera;
+        sample.tool.state = sessions::BodyState::kNoCamera;
+        sample.brightness = brightness;
+        options.on_frame(sample, nullptr);
+      }
       ++summary.no_camera;
       if (!options.png.empty() && options.png_every > 0 &&
           summary.no_camera % static_cast<uint64_t>(options.png_every) == 0) {
@@ -316,19 +327,25 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     // see-through display shows the real jaw without delay, so the overlay must be drawn
     // where the jaw will be, not where it was at the capture.
     const int64_t t_filter = monotonic_us();
-    overlay::DrawParams params;
-    params.brightness = brightness;
+    // What this picture shows, as the session records it; the drawing is made from the
+    // record (sessions::recorded_draw_params), so that a replay draws the same picture.
+    sessions::FrameSample sample;
+    sample.frame = summary.frames + summary.no_camera;
+    sample.t_capture_us = frame->t_capture_us;
+    sample.brightness = brightness;
+    sample.tool.state = sessions::BodyState::kLost;
     const bool drawn = tracked.detected && tracked.verified;
     if (drawn) {
       // After a jump the previous poses are another pose's: nothing to smooth with.
       if (!tracked.continued) filter.reset();
       filter.update(tracked.T_cam_marker, frame->t_capture_us);
       const auto shown_at = frame->t_capture_us + static_cast<int64_t>(latency_estimate_us);
-      const Eigen::Matrix4d T_cam_marker = filter.predict(shown_at);
-      params.state = tracked.ambiguous ? overlay::TrackingState::kLowConfidence
-                                       : overlay::TrackingState::kTracking;
-      params.P_display_marker = model::display_projection(calibration, T_cam_marker);
+      sample.jaw.state =
+          tracked.ambiguous ? sessions::BodyState::kLowConfidence : sessions::BodyState::kTracking;
+      sample.jaw.T_cam_body = tracked.T_cam_marker;
+      sample.T_cam_case_drawn = filter.predict(shown_at);
     }
+    overlay::DrawParams params = sessions::recorded_draw_params(sample, calibration);
     if (options.recalibration_guide != nullptr) {
       options.recalibration_guide->observe(
           recalibration_observation(tracked, size_problem, frame->t_capture_us), calibration);
@@ -362,6 +379,10 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
               : latency_estimate_us + kLatencyWeight * (latency - latency_estimate_us);
     } else {
       ++summary.not_shown;
+    }
+    if (options.on_frame) {
+      sample.t_present_us = output_problem.empty() ? t_shown : 0;
+      options.on_frame(sample, &*frame);
     }
 
     ++summary.frames;

@@ -13,6 +13,7 @@
 #include "daemon/config/config.hpp"
 #include "daemon/model/calibration.hpp"
 #include "daemon/recalibration/guided_spaam.hpp"
+#include "daemon/sessions/session_record.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
 #include "overlay/display.hpp"
 #include "overlay/renderer.hpp"
@@ -55,6 +56,11 @@ struct LoopOptions {
   // poll_devices, so a press made now is resolved with this frame), and what it says
   // (a crosshair, a message, the case hidden) drawn into the frame's picture.
   recalibration::FrameGuide* recalibration_guide = nullptr;
+  // When set, called after every picture presented with what it showed, ready for the
+  // session file: the frame's number (pictures counted from 0, "no camera" ones included),
+  // times, the case's measured and drawn poses, the state and the brightness; and the
+  // camera frame it was made from (null for a "no camera" picture).
+  std::function<void(const sessions::FrameSample&, const capture::Frame*)> on_frame;
 };
 
 struct LoopSummary {
