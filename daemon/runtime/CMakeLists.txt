@@ -15,5 +15,5 @@ add_library(ostd_runtime
 target_link_libraries(ostd_runtime
   PUBLIC ostd_config ostd_calibration ostd_model ostd_capture ostd_tracking ostd_overlay
          ostd_volume ostd_service ostd_control ostd_exposure ostd_controls ostd_recalibration
-         ostd_sessions
+         ostd_session_replay ostd_sessions
          ostd_common ostd_opencv Eigen3::Eigen)
