@@ -1,5 +1,6 @@
 #include "daemon/config/case_parser.hpp"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <map>
@@ -20,6 +21,11 @@ namespace {
 // The marker, the jaw model and the camera are within a metre of one another.
 const Bounds kPositionMm = from_to(-10000, 10000);
 const Bounds kRotationDeg = from_to(-360, 360);
+// A plan's entry and apex closer than this give no axis to drill along.
+constexpr double kMinPlanDepthMm = 1.0;
+// length_mm and |apex − entry| are the same depth written twice; a planning tool prints
+// them to a few decimals, so they agree to far better than this unless one is wrong.
+constexpr double kPlanLengthToleranceMm = 0.05;
 
 // position_mm and rotation_deg of an object or a marker → its placement matrix.
 std::array<double, 16> read_placement(Checker& c, TableReader& t) {
@@ -310,6 +316,91 @@ void read_marker(Checker& c, const toml::table& table, const std::string& prefix
   t.finish();
 }
 
+// The [plan] table: the pilot hole from entry_mm to apex_mm, the implant's diameter and
+// length, and what the drill must keep from the nerve. Read after the objects, so that
+// nerve_object can be checked against their names.
+void read_plan(Checker& c, const toml::table& table, const std::vector<CaseObject>& objects,
+               CasePlan& plan) {
+  TableReader t(c, table, "plan");
+  const int header_line = line_of(table);
+  int points_read = 0;  // entry_mm and apex_mm that were there and good
+  for (const auto& [leaf, target] :
+       {std::pair{"entry_mm", &plan.entry_mm}, std::pair{"apex_mm", &plan.apex_mm}}) {
+    std::array<double, 3>* point = target;  // a lambda may not capture a binding (clang 14)
+    t.field(leaf, [&](const toml::node& n, const std::string& key) {
+      const auto p = c.numbers<3>(n, key, {kPositionMm, kPositionMm, kPositionMm}, {"x", "y", "z"});
+      if (p) ++points_read;
+      set(*point, p);
+    });
+  }
+  if (!t.has("entry_mm")) {
+    c.report(header_line, "plan.entry_mm",
+             "missing; the plan needs the point where the drill meets the bone, [x, y, z] in "
+             "the case frame (mm)");
+  }
+  if (!t.has("apex_mm")) {
+    c.report(header_line, "plan.apex_mm",
+             "missing; the plan needs the hole's deepest point, [x, y, z] in the case frame "
+             "(mm)");
+  }
+  t.field("diameter_mm", [&](const toml::node& n, const std::string& key) {
+    set(plan.diameter_mm, c.number(n, key, above_to(0, 20), "the implant's"));
+  });
+  if (!t.has("diameter_mm")) {
+    c.report(header_line, "plan.diameter_mm", "missing; the plan needs the implant's diameter");
+  }
+  const double depth =
+      std::hypot(plan.apex_mm[0] - plan.entry_mm[0], plan.apex_mm[1] - plan.entry_mm[1],
+                 plan.apex_mm[2] - plan.entry_mm[2]);
+  const bool have_points = points_read == 2;
+  if (have_points && depth < kMinPlanDepthMm) {
+    c.report(line_of(*table.get("apex_mm")), "plan.apex_mm",
+             "is " + shortest(depth) +
+                 " mm from entry_mm; the hole needs an axis: apex_mm at "
+                 "least " +
+                 shortest(kMinPlanDepthMm) + " mm from entry_mm");
+  }
+  t.field("length_mm", [&](const toml::node& n, const std::string& key) {
+    const auto length = c.number(n, key, above_to(0, 100), "the implant's");
+    if (!length) return;
+    if (have_points && std::abs(*length - depth) > kPlanLengthToleranceMm) {
+      c.report(line_of(n), key,
+               shortest(*length) + " mm, but |apex_mm − entry_mm| is " +
+                   shortest(std::round(depth * 1000) / 1000) +
+                   " mm; the hole runs from entry to apex, so they must agree to " +
+                   shortest(kPlanLengthToleranceMm) + " mm");
+      return;
+    }
+    plan.length_mm = *length;
+  });
+  if (!t.has("length_mm")) plan.length_mm = depth;  // the hole's own depth
+  t.field("safety_margin_mm", [&](const toml::node& n, const std::string& key) {
+    set(plan.safety_margin_mm,
+        c.number(n, key, above_to(0, 20), "the closest the drill tip may come to the nerve"));
+  });
+  t.field("nerve_object", [&](const toml::node& n, const std::string& key) {
+    set(plan.nerve_object, c.non_empty_string(n, key, "the name of one of the case's objects"));
+  });
+  const bool is_object = std::any_of(objects.begin(), objects.end(), [&](const CaseObject& o) {
+    return o.name == plan.nerve_object;
+  });
+  if (!is_object) {
+    std::vector<std::string> names;
+    for (const CaseObject& o : objects) names.push_back(o.name);
+    std::string message = in_quotes(plan.nerve_object) +
+                          (t.has("nerve_object") ? "" : " (the default)") +
+                          " is not an object of the case" +
+                          (names.empty() ? std::string(", which has none; the nerve is a mesh")
+                                         : ", whose objects are " + join(names));
+    const std::string hint = Checker::did_you_mean(plan.nerve_object, names);
+    if (!hint.empty()) message += "; " + hint;
+    const toml::node* node = table.get("nerve_object");
+    c.report(node != nullptr ? line_of(*node) : header_line, "plan.nerve_object",
+             std::move(message));
+  }
+  t.finish();
+}
+
 Case read_case(Checker& c, const toml::table& root, std::string_view dictionary) {
   Case result;
   result.file = c.file();
@@ -367,6 +458,16 @@ Case read_case(Checker& c, const toml::table& root, std::string_view dictionary)
     CaseVolume v;
     read_volume(c, *table, v);
     result.volume = std::move(v);
+  });
+  top.field("plan", [&](const toml::node& n, const std::string& key) {
+    const toml::table* table = n.as_table();
+    if (table == nullptr) {
+      c.expected(n, key, "a table, written [plan]");
+      return;
+    }
+    CasePlan plan;
+    read_plan(c, *table, result.objects, plan);
+    result.plan = std::move(plan);
   });
   top.finish();
   return result;

@@ -3,6 +3,7 @@
 // T = Trans · Rz · Ry · Rx (daemon/config/placement.hpp).
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <array>
 #include <string>
 #include <vector>
@@ -134,7 +135,8 @@ TEST_F(CaseFile, UnknownTopLevelKeyOrTable) {
   EXPECT_EQ(
       only_problem("name = \"c\"\nauthor = \"x\"\n[[object]]\nname = \"jaw\"\n"
                    "mesh = \"jaw.ply\"\n"),
-      file() + ":2: author: unknown key; allowed at the top level: name, object, marker, volume");
+      file() +
+          ":2: author: unknown key; allowed at the top level: name, object, marker, volume, plan");
   // A misspelt [[objects]] is unknown, and then the case has no objects at all.
   EXPECT_EQ(
       messages(parse("name = \"c\"\n[[objects]]\nname = \"jaw\"\nmesh = \"jaw.ply\"\n").problems),
@@ -322,6 +324,104 @@ TEST(ShippedExampleCase, ParsesWithoutProblemsIfPresent) {
   EXPECT_EQ(messages(parsed.problems), std::vector<std::string>{});
   ASSERT_TRUE(parsed.value.has_value());
   EXPECT_FALSE(parsed.value->objects.empty());
+}
+
+TEST(ShippedExampleCase, ItsPlanIsTheImplantsAxisFromPlatformToApex) {
+  // make_example_case puts the implant's platform at [17.011, -45.171, 20.5] (case.toml's
+  // implant position) with its axis along z and its apex 10 mm down it.
+  const Parsed<Case> parsed =
+      parse_case_file(fs::path(OSTD_SOURCE_DIR) / "config/cases/example/case.toml");
+  ASSERT_TRUE(parsed.value.has_value()) << ::testing::PrintToString(messages(parsed.problems));
+  ASSERT_TRUE(parsed.value->plan.has_value());
+  const CasePlan& plan = *parsed.value->plan;
+  EXPECT_EQ(plan.entry_mm, (std::array<double, 3>{17.011, -45.171, 20.5}));
+  EXPECT_EQ(plan.apex_mm, (std::array<double, 3>{17.011, -45.171, 10.5}));
+  EXPECT_EQ(plan.diameter_mm, 4.0);
+  EXPECT_EQ(plan.length_mm, 10.0);
+  EXPECT_EQ(plan.safety_margin_mm, 2.0);
+  EXPECT_EQ(plan.nerve_object, "nerve_canal");
+  const auto implant = std::find_if(parsed.value->objects.begin(), parsed.value->objects.end(),
+                                    [](const CaseObject& o) { return o.name == "implant"; });
+  ASSERT_NE(implant, parsed.value->objects.end());
+  // The implant's platform (its frame's origin) is the entry, its apex (0, 0, -10) the apex.
+  expect_near(apply(implant->T_marker_object, {0, 0, 0, 1}), {17.011, -45.171, 20.5, 1});
+  expect_near(apply(implant->T_marker_object, {0, 0, -10, 1}), {17.011, -45.171, 10.5, 1});
+}
+
+// ---- the drilling plan: [plan] -------------------------------------------------------
+
+constexpr std::string_view kTwoObjects =
+    "name = \"c\"\n[[object]]\nname = \"jaw\"\nmesh = \"jaw.ply\"\n"
+    "[[object]]\nname = \"nerve_canal\"\nmesh = \"meshes/nerve.ply\"\n";  // lines 1-7
+
+TEST_F(CaseFile, APlanGivesItsPointsSizesAndDefaults) {
+  const Parsed<Case> parsed = parse(std::string(kTwoObjects) +
+                                    "[plan]\nentry_mm = [1, 2, 20]\napex_mm = [1, 2, 8]\n"
+                                    "diameter_mm = 3.5\n");
+  ASSERT_TRUE(parsed.value.has_value()) << ::testing::PrintToString(messages(parsed.problems));
+  ASSERT_TRUE(parsed.value->plan.has_value());
+  const CasePlan& plan = *parsed.value->plan;
+  EXPECT_EQ(plan.entry_mm, (std::array<double, 3>{1, 2, 20}));
+  EXPECT_EQ(plan.apex_mm, (std::array<double, 3>{1, 2, 8}));
+  EXPECT_EQ(plan.diameter_mm, 3.5);
+  EXPECT_EQ(plan.length_mm, 12.0) << "without length_mm, the hole's own depth";
+  EXPECT_EQ(plan.safety_margin_mm, 2.0);
+  EXPECT_EQ(plan.nerve_object, "nerve_canal");
+  EXPECT_FALSE(parse(kTwoObjects).value->plan.has_value()) << "no [plan]: nothing to drill";
+}
+
+TEST_F(CaseFile, PlanMistakesNameTheKeyAndWhatWasExpected) {
+  const std::string head = std::string(kTwoObjects) + "[plan]\n";  // [plan] on line 8
+  const std::string points = "entry_mm = [0, 0, 20]\napex_mm = [0, 0, 10]\ndiameter_mm = 4\n";
+  // A length that is not the hole's depth.
+  EXPECT_EQ(only_problem(head + points + "length_mm = 11.5\n"),
+            file() +
+                ":12: plan.length_mm: 11.5 mm, but |apex_mm − entry_mm| is 10 mm; the hole "
+                "runs from entry to apex, so they must agree to 0.05 mm");
+  EXPECT_TRUE(parse(head + points + "length_mm = 10.04\n").value.has_value())
+      << "within 0.05 mm is the same depth printed to fewer decimals";
+  // A nerve that is not an object, with a suggestion; the default named as such.
+  EXPECT_EQ(only_problem(head + points + "nerve_object = \"nerve_canl\"\n"),
+            file() +
+                ":12: plan.nerve_object: \"nerve_canl\" is not an object of the case, whose "
+                "objects are jaw, nerve_canal; did you mean \"nerve_canal\"?");
+  EXPECT_EQ(only_problem("name = \"c\"\n[[object]]\nname = \"jaw\"\nmesh = \"jaw.ply\"\n[plan]\n" +
+                         points),
+            file() +
+                ":5: plan.nerve_object: \"nerve_canal\" (the default) is not an object of the "
+                "case, whose objects are jaw");
+  // A margin that keeps nothing.
+  EXPECT_EQ(only_problem(head + points + "safety_margin_mm = 0\n"),
+            file() +
+                ":12: plan.safety_margin_mm: expected a number greater than 0 and at most 20 "
+                "(the closest the drill tip may come to the nerve), got 0");
+  EXPECT_EQ(only_problem(head + points + "safety_margin_mm = -1.5\n"),
+            file() +
+                ":12: plan.safety_margin_mm: expected a number greater than 0 and at most 20 "
+                "(the closest the drill tip may come to the nerve), got -1.5");
+  // No axis.
+  EXPECT_EQ(only_problem(head + "entry_mm = [0, 0, 20]\napex_mm = [0, 0.5, 20]\ndiameter_mm = 4\n"),
+            file() +
+                ":10: plan.apex_mm: is 0.5 mm from entry_mm; the hole needs an axis: apex_mm at "
+                "least 1 mm from entry_mm");
+  // Missing keys, at the header.
+  EXPECT_EQ(messages(parse(head + "diameter_mm = 4\n").problems),
+            (std::vector<std::string>{
+                file() + ":8: plan.entry_mm: missing; the plan needs the point where the drill "
+                         "meets the bone, [x, y, z] in the case frame (mm)",
+                file() + ":8: plan.apex_mm: missing; the plan needs the hole's deepest point, "
+                         "[x, y, z] in the case frame (mm)"}));
+  EXPECT_EQ(only_problem(head + "entry_mm = [0, 0, 20]\napex_mm = [0, 0, 10]\n"),
+            file() + ":8: plan.diameter_mm: missing; the plan needs the implant's diameter");
+  // Types and unknown keys as everywhere else.
+  EXPECT_EQ(only_problem(head + "entry_mm = [0, 0]\napex_mm = [0, 0, 10]\ndiameter_mm = 4\n"),
+            file() + ":9: plan.entry_mm: expected an array of 3 numbers [x, y, z], got [0, 0]");
+  EXPECT_EQ(only_problem(head + points + "margin_mm = 3\n"),
+            file() +
+                ":12: plan.margin_mm: unknown key; allowed here: entry_mm, apex_mm, "
+                "diameter_mm, length_mm, safety_margin_mm, nerve_object");
+  EXPECT_EQ(only_problem("plan = 3\n" + std::string(kTwoObjects)),
+            file() + ":1: plan: expected a table, written [plan], got 3");
 }
 
 // ---- the placement matrix ------------------------------------------------------------
