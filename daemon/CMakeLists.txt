@@ -3,6 +3,7 @@ add_subdirectory(common)       # errors, clock
 add_subdirectory(model)        # the paper's equations (Eigen only)
 add_subdirectory(calibration)  # calibration files ↔ model::Calibration
 add_subdirectory(config)       # TOML config and case files → plain structs
+add_subdirectory(guidance)     # the drill against the plan: figures, nerve alarm, final hole
 add_subdirectory(volume)       # CT and MR scans: DICOM series, NIfTI
 add_subdirectory(capture)      # frame sources: v4l2, images, video, sim
 add_subdirectory(tracking)     # ArUco detection and marker pose

@@ -9,6 +9,7 @@ add_subdirectory(common)
 add_subdirectory(model)
 add_subdirectory(calibration)
 add_subdirectory(config)
+add_subdirectory(guidance)  # the drill against the plan
 add_subdirectory(capture)
 add_subdirectory(tracking)
 add_subdirectory(exposure)
