@@ -142,6 +142,17 @@ struct ButtonsConfig {
   bool operator==(const ButtonsConfig&) const = default;
 };
 
+// [alarm] — the nerve alarm's buzzer on a GPIO output line (issue 13), driven active while
+// the drill tip is closer to the nerve than the case's safety margin. Named like a button:
+// the line's name ("BUZZER") or "CHIP:OFFSET"; "" means the box has no buzzer (the alarm
+// is then on the display alone).
+struct AlarmConfig {
+  std::string line;
+  bool active_low = false;  // true: the buzzer sounds while the line is driven low
+
+  bool operator==(const AlarmConfig&) const = default;
+};
+
 // [brightness] — the microdisplay's brightness in steps.
 struct BrightnessConfig {
   int steps = 10;  // levels 1..steps; the overlay or backlight at level/steps
@@ -187,6 +198,7 @@ struct Config {
   RecoveryConfig recovery;
   ExposureConfig exposure;
   ButtonsConfig buttons;
+  AlarmConfig alarm;
   BrightnessConfig brightness;
   RecalibrationConfig recalibration;
   // [calibration] file and [case] file; relative paths in the TOML resolve against the

@@ -256,7 +256,7 @@ void read_run(Checker& c, TableReader t, RunConfig& run) {
 }
 
 // ---------------------------------------------------------------------------------------
-// The box's devices (issue 10): [recovery], [exposure], [buttons], [brightness]. Kept
+// The box's devices (issues 10, 13): [recovery], [exposure], [buttons], [alarm], [brightness]. Kept
 // together so that the device keys are found, and moved, in one place.
 
 constexpr auto kExposureModes = std::to_array<std::string_view>({"marker", "manual", "camera"});
@@ -332,6 +332,18 @@ void read_buttons(Checker& c, TableReader t, ButtonsConfig& buttons) {
   });
   t.field("long_press_ms", [&](const toml::node& n, const std::string& key) {
     set(buttons.long_press_ms, c.integer(n, key, from_to(100, 10000)));
+  });
+  t.finish();
+}
+
+void read_alarm(Checker& c, TableReader t, AlarmConfig& alarm) {
+  t.field("line", [&](const toml::node& n, const std::string& key) {
+    set(alarm.line,
+        c.string(n, key,
+                 "a GPIO line name, or CHIP:OFFSET like \"gpiochip0:18\" (\"\" = no buzzer)"));
+  });
+  t.field("active_low", [&](const toml::node& n, const std::string& key) {
+    set(alarm.active_low, c.boolean(n, key));
   });
   t.finish();
 }
@@ -449,6 +461,7 @@ void read_devices(Checker& c, TableReader& top, Config& config) {
   read_recovery(c, TableReader(c, top.table("recovery"), "recovery"), config.recovery);
   read_exposure(c, TableReader(c, top.table("exposure"), "exposure"), config.exposure);
   read_buttons(c, TableReader(c, top.table("buttons"), "buttons"), config.buttons);
+  read_alarm(c, TableReader(c, top.table("alarm"), "alarm"), config.alarm);
   read_brightness(c, TableReader(c, top.table("brightness"), "brightness"), config.brightness);
   read_recalibration(c, TableReader(c, top.table("recalibration"), "recalibration"),
                      config.recalibration);

@@ -246,7 +246,7 @@ TEST(ConfigErrors, UnknownTable) {
   EXPECT_EQ(only_problem("[network]\nport = 1\n"),
             "test.toml:1: network: unknown table; allowed at the top level: calibration, case, "
             "camera, tracking, filter, display, sim, run, drm, recovery, exposure, buttons, "
-            "brightness, recalibration");
+            "alarm, brightness, recalibration");
   EXPECT_EQ(only_problem("[camera.extra]\n"),
             "test.toml:1: camera.extra: unknown table; "
             "allowed here: source, width, height, fps, "
@@ -525,11 +525,10 @@ TEST(ConfigHardening, AKeyOfTooManyDottedPartsIsRefusedAtItsLine) {
   // 32 parts is still TOML for the parser to judge: an unknown table, not a refusal.
   std::string thirty_two = "a";
   for (int i = 1; i < 32; ++i) thirty_two += ".a";
-  EXPECT_EQ(
-      only_problem(thirty_two + " = 1\n"),
-      "test.toml:1: a: unknown table; allowed at the top level: calibration, case, "
-      "camera, tracking, filter, display, sim, run, drm, recovery, exposure, buttons, brightness, "
-      "recalibration");
+  EXPECT_EQ(only_problem(thirty_two + " = 1\n"),
+            "test.toml:1: a: unknown table; allowed at the top level: calibration, case, "
+            "camera, tracking, filter, display, sim, run, drm, recovery, exposure, buttons, alarm, "
+            "brightness, recalibration");
 }
 
 TEST(ConfigHardening, DotsInValuesStringsAndCommentsAreNotKeyParts) {
@@ -543,8 +542,8 @@ TEST(ConfigHardening, DotsInValuesStringsAndCommentsAreNotKeyParts) {
   // A multi-line string may hold anything, a header-like line of dots included.
   EXPECT_EQ(only_problem("x = \"\"\"\n[" + many_dots + "]\n\"\"\"\n"),
             "test.toml:1: x: unknown key; allowed at the top level: calibration, case, camera, "
-            "tracking, filter, display, sim, run, drm, recovery, exposure, buttons, brightness, "
-            "recalibration");
+            "tracking, filter, display, sim, run, drm, recovery, exposure, buttons, alarm, "
+            "brightness, recalibration");
   EXPECT_EQ(only_problem("x = " + floats + "\n").rfind("test.toml:1: x: unknown key", 0), 0u);
 }
 

@@ -43,6 +43,9 @@ TEST(DeviceConfig, ReadsEveryDeviceTable) {
     bias = "pull-down"
     debounce_ms = 5
     long_press_ms = 1500
+    [alarm]
+    line = "gpiochip0:18"
+    active_low = true
     [brightness]
     steps = 8
     backlight = "auto"
@@ -51,6 +54,9 @@ TEST(DeviceConfig, ReadsEveryDeviceTable) {
                                              "box.toml");
   ASSERT_TRUE(p.value) << (p.problems.empty() ? "" : p.problems.front().to_string());
   const Config& c = *p.value;
+  EXPECT_EQ(c.alarm.line, "gpiochip0:18");
+  EXPECT_TRUE(c.alarm.active_low);
+  EXPECT_EQ(Config{}.alarm, (AlarmConfig{"", false})) << "no buzzer unless one is named";
   EXPECT_EQ(c.recovery.attempts, 3);
   EXPECT_EQ(c.recovery.interval_s, (std::array<double, 2>{0.25, 8}));
   EXPECT_EQ(c.recovery.timeout_ms, 1500);
@@ -91,6 +97,11 @@ TEST(DeviceConfig, EachMistakeIsNamedWithItsLine) {
       std::vector<std::string>{"box.toml:2: buttons.bias: expected one of pull-up, pull-down, "
                                "disabled, as-is, got \"pullup\" (did you mean \"pull-up\"?)"});
   EXPECT_EQ(problems("[buttons]\nrecalibrate = 17\n").size(), 1u);
+  EXPECT_EQ(
+      problems("[alarm]\nline = 18\n"),
+      std::vector<std::string>{"box.toml:2: alarm.line: expected a GPIO line name, or "
+                               "CHIP:OFFSET like \"gpiochip0:18\" (\"\" = no buzzer), got 18"});
+  EXPECT_EQ(problems("[alarm]\nbuzzer = \"X\"\n").size(), 1u);
   EXPECT_EQ(problems("[brightness]\nbacklight = \"/sys/class/backlight/x\"\n"),
             std::vector<std::string>{"box.toml:2: brightness.backlight: expected a device name in "
                                      "/sys/class/backlight, not a path, got "
@@ -158,6 +169,7 @@ TEST(BoardConfigs, EveryBoardsConfigIsValid) {
       parse_config_file(std::filesystem::path(OSTD_SOURCE_DIR) / "board/qemu/ostd.toml");
   ASSERT_TRUE(qemu.value);
   EXPECT_EQ(qemu.value->buttons.recalibrate, "RECALIBRATE") << "the line guest-tests.sh names";
+  EXPECT_EQ(qemu.value->alarm.line, "BUZZER") << "the line guest-tests.sh names";
 }
 
 }  // namespace

@@ -21,11 +21,22 @@ std::string gpio_sim_chip() {
   return name.empty() ? "" : "/dev/" + name;
 }
 
+namespace {
+
+fs::path line_folder(int line) {
+  return fs::path("/sys/devices/platform") / first_line(kSim / "dev_name") /
+         first_line(kSim / "bank0" / "chip_name") / ("sim_gpio" + std::to_string(line));
+}
+
+}  // namespace
+
 void set_button_pressed(int line, bool pressed) {
-  const fs::path pull = fs::path("/sys/devices/platform") / first_line(kSim / "dev_name") /
-                        first_line(kSim / "bank0" / "chip_name") /
-                        ("sim_gpio" + std::to_string(line)) / "pull";
-  std::ofstream(pull) << (pressed ? "pull-down" : "pull-up");
+  std::ofstream(line_folder(line) / "pull") << (pressed ? "pull-down" : "pull-up");
+}
+
+int gpio_sim_value(int line) {
+  const std::string v = first_line(line_folder(line) / "value");
+  return v == "1" ? 1 : v == "0" ? 0 : -1;
 }
 
 void short_press(int line) {

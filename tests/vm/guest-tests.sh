@@ -20,7 +20,7 @@ kmod vimc || die "modprobe vimc"
 # test_vm_libcamera reloads it.
 export OSTD_VM_KERNEL_ROOT="$kroot"
 
-step "making a gpio-sim chip with the board's button lines (board/qemu/ostd.toml)"
+step "making a gpio-sim chip with the board's button and buzzer lines (board/qemu/ostd.toml)"
 kmod configfs || die "modprobe configfs"
 grep -q configfs /proc/mounts || mount -t configfs configfs /sys/kernel/config || die "configfs"
 kmod gpio-sim || die "modprobe gpio-sim (built by prepare-kernel.sh)"
@@ -29,7 +29,8 @@ mkdir -p "$sim/bank0" || die "gpio-sim configfs"
 echo 8 >"$sim/bank0/num_lines"
 echo ostd-buttons >"$sim/bank0/label" 2>/dev/null
 n=0
-for name in BRIGHTNESS_UP BRIGHTNESS_DOWN RECALIBRATE; do
+# BUZZER (offset 3) is the nerve alarm's output (alarm.line in board/qemu/ostd.toml).
+for name in BRIGHTNESS_UP BRIGHTNESS_DOWN RECALIBRATE BUZZER; do
   mkdir -p "$sim/bank0/line$n"
   echo "$name" >"$sim/bank0/line$n/name"
   n=$((n + 1))
