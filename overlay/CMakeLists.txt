@@ -11,7 +11,9 @@ set(OSTD_OVERLAY_SHADERS
   ${CMAKE_CURRENT_SOURCE_DIR}/shaders/composite.vert.glsl
   ${CMAKE_CURRENT_SOURCE_DIR}/shaders/composite.frag.glsl
   ${CMAKE_CURRENT_SOURCE_DIR}/shaders/text.vert.glsl
-  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/text.frag.glsl)
+  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/text.frag.glsl
+  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/flat.vert.glsl
+  ${CMAKE_CURRENT_SOURCE_DIR}/shaders/flat.frag.glsl)
 set(OSTD_OVERLAY_SHADERS_CPP ${CMAKE_CURRENT_BINARY_DIR}/shaders_embedded.cpp)
 add_custom_command(
   OUTPUT ${OSTD_OVERLAY_SHADERS_CPP}
@@ -28,6 +30,8 @@ add_library(ostd_overlay STATIC
   drm_display.cpp
   picture_buffer.cpp
   renderer.cpp
+  text_layer.cpp
+  guidance_view.cpp
   volume_renderer.cpp
   gl_program.cpp
   mesh_loader.cpp

@@ -12,11 +12,12 @@
 #include <utility>
 
 #include <Eigen/Dense>
-#include <opencv2/imgproc.hpp>
 
 #include "daemon/common/error.hpp"
 #include "overlay/gl_program.hpp"
+#include "overlay/guidance_drawer.hpp"
 #include "overlay/shaders.hpp"
+#include "overlay/text_layer.hpp"
 
 namespace ostd::overlay {
 namespace {
@@ -127,15 +128,11 @@ struct Renderer::Impl {
   std::unique_ptr<VolumeRenderer> volume;
   GLuint depth_framebuffer = 0;
   GLuint depth_texture = 0;
-  // The message: its shaders, and the texture of the text last drawn into it.
-  GLuint text_program = 0;
-  GLuint text_vertex_array = 0;
-  GLuint text_texture = 0;
-  GLint u_text_rect = -1;
-  GLint u_text_rgb = -1;
-  GLint u_text_sampler = -1;
-  std::string text_shown;
-  int text_width = 0, text_height = 0;
+  // The message: the text layer, and the texture of the text last drawn into it.
+  std::unique_ptr<TextLayer> text;
+  TextLayer::Slot message_slot;
+  // The guidance view, made on the first frame that has one.
+  std::unique_ptr<GuidanceDrawer> guidance;
 
   void upload(const SceneObject& object);
   void draw_object(const GpuObject& object, const Eigen::Matrix4d& clip_from_marker,
@@ -245,10 +242,9 @@ void Renderer::Impl::release() noexcept {
   depth_texture = depth_framebuffer = 0;
   if (program != 0) glDeleteProgram(program);
   program = 0;
-  if (text_texture != 0) glDeleteTextures(1, &text_texture);
-  if (text_vertex_array != 0) glDeleteVertexArrays(1, &text_vertex_array);
-  if (text_program != 0) glDeleteProgram(text_program);
-  text_texture = text_vertex_array = text_program = 0;
+  TextLayer::release(message_slot);
+  text.reset();
+  guidance.reset();
 }
 
 void Renderer::Impl::create_depth_target() {
@@ -313,11 +309,7 @@ Renderer::Renderer(Display& display, const std::vector<SceneObject>& objects,
       impl_->volume = std::make_unique<VolumeRenderer>(volume->image, volume->options);
       impl_->create_depth_target();
     }
-    impl_->text_program = link_program(shaders::kTextVert, shaders::kTextFrag, "text");
-    impl_->u_text_rect = glGetUniformLocation(impl_->text_program, "u_rect_ndc");
-    impl_->u_text_rgb = glGetUniformLocation(impl_->text_program, "u_rgb");
-    impl_->u_text_sampler = glGetUniformLocation(impl_->text_program, "u_text");
-    glGenVertexArrays(1, &impl_->text_vertex_array);
+    impl_->text = std::make_unique<TextLayer>();
   } catch (...) {
     impl_->release();
     throw;
@@ -352,6 +344,11 @@ void Renderer::draw(const DrawParams& params) {
                                       ? brightness * static_cast<float>(kLowConfidenceIntensity)
                                       : brightness;
     impl_->draw_case(params.P_display_marker, case_brightness);
+  }
+  if (params.guidance) {
+    if (!impl_->guidance) impl_->guidance = std::make_unique<GuidanceDrawer>();
+    impl_->guidance->draw(*params.guidance, params.P_display_marker, !no_pose, display.width(),
+                          display.height(), brightness);
   }
   if (params.crosshair_px) impl_->draw_crosshair(*params.crosshair_px, brightness);
   if (params.show_state_indicator) impl_->draw_indicator(params.state, brightness);
@@ -480,68 +477,14 @@ void Renderer::Impl::draw_crosshair(const Eigen::Vector2i& px, float brightness)
 
 void Renderer::Impl::draw_message(const std::string& message, bool at_bottom, float brightness) {
   if (!(brightness > 0.0f)) return;
-  if (message != text_shown) {
-    // OpenCV's Hershey font, drawn once per new text: the renderer needs no font files
-    // and a message that stays up costs nothing but its quad.
-    const double scale = kMessageHeightShare * display.height() / 22.0;  // 22 px at scale 1
-    const int thickness = 1;
-    std::vector<std::string> lines;
-    for (size_t start = 0;;) {
-      const size_t end = message.find('\n', start);
-      lines.push_back(message.substr(start, end == std::string::npos ? end : end - start));
-      if (end == std::string::npos) break;
-      start = end + 1;
-    }
-    int baseline = 0;
-    const cv::Size letter =
-        cv::getTextSize("Ag", cv::FONT_HERSHEY_SIMPLEX, scale, thickness, &baseline);
-    const int line_height = letter.height + baseline + 2;
-    int width = 1;
-    for (const std::string& line : lines) {
-      width = std::max(
-          width,
-          cv::getTextSize(line, cv::FONT_HERSHEY_SIMPLEX, scale, thickness, &baseline).width);
-    }
-    cv::Mat text(line_height * static_cast<int>(lines.size()), width + 2, CV_8UC1, cv::Scalar(0));
-    for (size_t i = 0; i < lines.size(); ++i) {
-      cv::putText(text, lines[i], {1, static_cast<int>(i) * line_height + letter.height + 1},
-                  cv::FONT_HERSHEY_SIMPLEX, scale, cv::Scalar(255), thickness, cv::LINE_AA);
-    }
-    if (text_texture == 0) glGenTextures(1, &text_texture);
-    glBindTexture(GL_TEXTURE_2D, text_texture);
-    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
-    glTexImage2D(GL_TEXTURE_2D, 0, GL_R8, text.cols, text.rows, 0, GL_RED, GL_UNSIGNED_BYTE,
-                 text.data);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
-    text_shown = message;
-    text_width = text.cols;
-    text_height = text.rows;
-  }
-  // Pixel for pixel at the message's origin; what does not fit is cut at the edge.
+  TextLayer::set(message_slot, message, kMessageHeightShare * display.height(), 1);
   IndicatorRect origin = message_origin(display.height());
   if (at_bottom) {
     origin = message_bottom_origin(display.height());
-    origin.row -= text_height;
+    origin.row -= message_slot.height;
   }
-  const double w = display.width(), h = display.height();
-  const auto x0 = static_cast<float>(2.0 * origin.column / w - 1.0);
-  const auto x1 = static_cast<float>(2.0 * (origin.column + text_width) / w - 1.0);
-  const auto y_top = static_cast<float>(1.0 - 2.0 * origin.row / h);
-  const auto y_bottom = static_cast<float>(1.0 - 2.0 * (origin.row + text_height) / h);
-  glDisable(GL_DEPTH_TEST);
-  glDisable(GL_BLEND);
-  glUseProgram(text_program);
-  glUniform4f(u_text_rect, x0, y_bottom, x1, y_top);
-  glUniform3f(u_text_rgb, brightness, brightness, brightness);
-  glActiveTexture(GL_TEXTURE0);
-  glBindTexture(GL_TEXTURE_2D, text_texture);
-  glUniform1i(u_text_sampler, 0);
-  glBindVertexArray(text_vertex_array);
-  glDrawArrays(GL_TRIANGLE_STRIP, 0, 4);
-  glBindVertexArray(0);
+  text->draw(message_slot, origin.column, origin.row, display.width(), display.height(),
+             {brightness, brightness, brightness});
 }
 
 }  // namespace ostd::overlay

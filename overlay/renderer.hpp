@@ -12,6 +12,7 @@
 #include <Eigen/Core>
 
 #include "overlay/display.hpp"
+#include "overlay/guidance_view.hpp"
 #include "overlay/mesh.hpp"
 #include "overlay/volume_renderer.hpp"
 
@@ -88,6 +89,10 @@ struct DrawParams {
   std::optional<Eigen::Vector2i> crosshair_px{};
   // true: the case is not drawn whatever the state (the indicator still is).
   bool hide_case = false;
+  // The drilling guidance over the case (overlay/guidance_view.hpp): the drill's axis
+  // through P_display_marker while the case has a pose, the target view and the nerve
+  // alarm in any state. Unset: none of it, as before issue 13.
+  std::optional<GuidanceView> guidance{};
 };
 
 // The crosshair: a horizontal and a vertical line one pixel wide through its centre

@@ -12,5 +12,7 @@ extern const char* const kCompositeVert;
 extern const char* const kCompositeFrag;
 extern const char* const kTextVert;  // the "no camera" message and other lines of text
 extern const char* const kTextFrag;
+extern const char* const kFlatVert;  // the guidance view's flat 2-D shapes
+extern const char* const kFlatFrag;
 
 }  // namespace ostd::overlay::shaders

@@ -6,7 +6,8 @@ add_executable(test_overlay
   test_render.cpp
   test_no_camera.cpp
   test_example_case.cpp
-  test_volume_render.cpp)
+  test_volume_render.cpp
+  test_guidance_view.cpp)
 target_link_libraries(test_overlay PRIVATE ostd_overlay tomlplusplus::tomlplusplus GTest::gtest_main)
 target_compile_definitions(test_overlay PRIVATE
   OSTD_SOURCE_DIR="${OSTD_SOURCE_DIR}"
