@@ -247,7 +247,7 @@ TEST(ConfigErrors, UnknownTable) {
       only_problem("[network]\nport = 1\n"),
       "test.toml:1: network: unknown table; allowed at the top level: calibration, case, "
       "camera, tracking, filter, display, sim, run, session, drm, recovery, exposure, buttons, "
-      "brightness, recalibration");
+      "alarm, brightness, recalibration");
   EXPECT_EQ(only_problem("[camera.extra]\n"),
             "test.toml:1: camera.extra: unknown table; "
             "allowed here: source, width, height, fps, "
@@ -529,8 +529,8 @@ TEST(ConfigHardening, AKeyOfTooManyDottedPartsIsRefusedAtItsLine) {
   EXPECT_EQ(only_problem(thirty_two + " = 1\n"),
             "test.toml:1: a: unknown table; allowed at the top level: calibration, case, "
             "camera, tracking, filter, display, sim, run, session, drm, recovery, exposure, "
-            "buttons, brightness, "
-            "recalibration");
+            "buttons, alarm, "
+            "brightness, recalibration");
 }
 
 TEST(ConfigHardening, DotsInValuesStringsAndCommentsAreNotKeyParts) {
@@ -545,8 +545,8 @@ TEST(ConfigHardening, DotsInValuesStringsAndCommentsAreNotKeyParts) {
   EXPECT_EQ(
       only_problem("x = \"\"\"\n[" + many_dots + "]\n\"\"\"\n"),
       "test.toml:1: x: unknown key; allowed at the top level: calibration, case, camera, "
-      "tracking, filter, display, sim, run, session, drm, recovery, exposure, buttons, brightness, "
-      "recalibration");
+      "tracking, filter, display, sim, run, session, drm, recovery, exposure, buttons, alarm, "
+      "brightness, recalibration");
   EXPECT_EQ(only_problem("x = " + floats + "\n").rfind("test.toml:1: x: unknown key", 0), 0u);
 }
 
