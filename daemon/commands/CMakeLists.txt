@@ -16,7 +16,7 @@ add_library(ostd_commands
   session_commands.cpp
   track_command.cpp)
 target_link_libraries(ostd_commands
-  PUBLIC ostd_runtime ostd_session_replay ostd_pose_json ostd_push ostd_common nlohmann_json::nlohmann_json
+  PUBLIC ostd_runtime ostd_session_replay ostd_session_report ostd_guidance ostd_pose_json ostd_push ostd_common nlohmann_json::nlohmann_json
          CLI11::CLI11)
 
 # `ostd bench` (with its soak run of the daemon's pipeline) only with OSTD_BENCH: the

@@ -8,10 +8,12 @@
 
 #include "daemon/calibration/calibration_store.hpp"
 #include "daemon/common/error.hpp"
+#include "daemon/guidance/guidance.hpp"
 #include "daemon/runtime/output_devices.hpp"
 #include "daemon/runtime/service_runtime.hpp"
 #include "daemon/runtime/session.hpp"
 #include "daemon/sessions/replay.hpp"
+#include "daemon/sessions/report.hpp"
 #include "daemon/sessions/session_file.hpp"
 
 namespace ostd::commands {
@@ -93,6 +95,45 @@ int replay_command(const ReplayArgs& args) {
   return 0;
 }
 
+struct ReportArgs {
+  std::string config = runtime::default_config_path().string();
+  std::string session;
+  std::string out;
+};
+
+// The nerve's distance of the report is the live one recorded; the hole is found again
+// from the recorded tip positions, against the plan of the case the config names.
+int report_command(const ReportArgs& args) {
+  const sessions::RecordedSession recorded = sessions::read_session(args.session);
+  const runtime::Session session = runtime::load_session(args.config);
+  check_case(recorded, session, std::cerr);
+  sessions::ReportInput in;
+  in.session = &recorded;
+  in.figures = sessions::session_figures(recorded);
+  in.case_name = session.case_description.name;
+  in.trainee = recorded.info_value(sessions::kInfoTrainee).value_or("");
+  const std::optional<config::CasePlan>& plan = session.case_description.plan;
+  if (plan) {
+    in.safety_margin_mm = plan->safety_margin_mm;
+    std::vector<Eigen::Vector3d> tips;
+    for (const sessions::FrameSample& f : recorded.frames)
+      if (f.tip_case_mm && f.jaw.T_cam_body && f.tool.T_cam_body) tips.push_back(*f.tip_case_mm);
+    std::string why;
+    if (const std::optional<guidance::Hole> hole = guidance::find_hole(*plan, tips, &why)) {
+      const guidance::Deviation d = guidance::deviation_of(*plan, *hole);
+      in.hole = sessions::HoleFigures{d.entry_mm, d.apex_mm, d.angle_deg, d.depth_error_mm};
+    } else {
+      std::cerr << "ostd report: no hole to measure: " << why << "\n";
+    }
+  } else {
+    std::cerr << "ostd report: the case " << session.case_description.file.string()
+              << " has no [plan]: no hole to measure against it\n";
+  }
+  sessions::write_report(in, args.out);
+  std::cout << "ostd report: " << args.out << " (figures in its .json and .csv)" << std::endl;
+  return 0;
+}
+
 }  // namespace
 
 void add_session_commands(CLI::App& app, int& status) {
@@ -119,6 +160,24 @@ void add_session_commands(CLI::App& app, int& status) {
       status = replay_command(*args);
     } catch (const std::exception& e) {
       std::cerr << "ostd replay: " << e.what() << std::endl;
+      status = 1;
+    }
+  });
+
+  auto report_args = std::make_shared<ReportArgs>();
+  CLI::App* report = app.add_subcommand(
+      "report", "The instructor's report of a recorded session: a PDF or PNG page and its figures");
+  report->add_option("SESSION", report_args->session, "A session file (.sqlite)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  report->add_option("--config", report_args->config, "Configuration file: the case and its plan")
+      ->capture_default_str();
+  report->add_option("--out", report_args->out, "The page: FILE.pdf or FILE.png")->required();
+  report->callback([report_args, &status] {
+    try {
+      status = report_command(*report_args);
+    } catch (const std::exception& e) {
+      std::cerr << "ostd report: " << e.what() << std::endl;
       status = 1;
     }
   });

@@ -1,7 +1,7 @@
-// A session recorded by `ostd run` and drawn again by `ostd replay`: the replay's last
-// picture is the one the run left on the display, pixel for pixel; the eye view lays the
-// display's light over the recorded camera pictures; a file that is not a session is
-// refused by name.
+// A session recorded by `ostd run`, drawn again by `ostd replay` and reported on by
+// `ostd report`: the replay's last picture is the one the run left on the display, pixel
+// for pixel; the eye view lays the display's light over the recorded camera pictures; a
+// file that is not a session is refused by name.
 #include <gtest/gtest.h>
 
 #include <opencv2/core.hpp>
@@ -89,6 +89,17 @@ TEST_F(SessionCli, AReplayDrawsTheRecordedPicturesAgain) {
   std::vector<cv::Mat> bgr;
   cv::split(view, bgr);
   EXPECT_GT(cv::countNonZero(cv::abs(bgr[2] - bgr[0]) > 40), 200);
+
+  // The report of a session without a drill: the page, the tracking figures, no hole.
+  const ProcessResult report = run_ostd({"report", session.string(), "--config", config_.string(),
+                                         "--out", (dir_ / "report.pdf").string()});
+  ASSERT_EQ(report.status, 0) << report.err;
+  EXPECT_NE(report.err.find("no hole to measure"), std::string::npos) << report.err;
+  EXPECT_EQ(read_file(dir_ / "report.pdf").rfind("%PDF-", 0), 0u);
+  const std::string json = read_file(dir_ / "report.json");
+  EXPECT_NE(json.find("\"frames\": 40"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"hole\": null"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"trainee\": \"Anna\""), std::string::npos) << json;
 }
 
 TEST_F(SessionCli, AFileThatIsNotASessionIsRefusedByName) {
