@@ -33,6 +33,11 @@ install -d -m 0700 "$root/home/admin/.ssh"
 grep -v '^[[:space:]]*\(#\|$\)' "$keys" >"$root/home/admin/.ssh/authorized_keys"
 chmod 0600 "$root/home/admin/.ssh/authorized_keys"
 in_root chown -R admin:admin /home/admin/.ssh
+# admin's logins (SSH: ostd push, ostd receive, Ansible) get umask 002 through pam_umask
+# (usr/share/pam-configs/ostd-umask): what admin makes in the state's setgid folders
+# (pushed releases, calibrations) is then writable by the group ostd, so the daemon can
+# replace it, as admin can replace what the daemon made.
+in_root pam-auth-update --package --enable ostd-umask
 
 # The read-mostly root: / and the boot partition read-only, /var/lib/ostd the state
 # partition (calibrations, pushed configs, brightness), /tmp, /var/tmp and /var/log (the

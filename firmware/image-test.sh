@@ -101,6 +101,11 @@ wait_restarted() {
 status_field() {
   on "$1" ostdctl --json status | python3 -c "import json,sys; v=json.load(sys.stdin)['status'].get('$2'); print(v if not isinstance(v,(dict,list)) else json.dumps(v))"
 }
+# Owner, group and mode of a path on the box (quoted for the remote shell: ssh joins its
+# arguments into one command line).
+owner_mode() { on "$1" "stat -c '%U %G %A' '$2'"; }
+# The daemon reports no problem with its calibration (None: the status has no such key).
+no_calibration_problem() { [ "$(status_field "$1" calibration_problem)" = None ]; }
 save_journal() { on "$1" sudo journalctl -b --no-pager >"$t/$1.journal.txt" 2>&1 || true; }
 push() { timeout 300 "$ostd" push --ssh-config "$t/ssh_config" "$@"; }
 
@@ -177,6 +182,29 @@ check "rollback switches back to the factory config" \
   test "$(on box1 readlink -f /var/lib/ostd/push/current)" = /etc/ostd
 check "and the daemon runs it" test "$(status_field box1 config_version)" != "$version"
 
+# --- The state that the daemon (user ostd) and the technician (admin) both write: the
+# package's tmpfiles make its folders the group ostd's with the setgid bit, and the
+# image gives admin's logins umask 002, so that what one of them writes the other can
+# replace. Without that, a calibration admin wrote (owner admin, group admin) would leave
+# the daemon's user unable to take the store's lock or add to its history.
+cal=/var/lib/ostd/calibration/device.yaml
+check "admin's SSH sessions have umask 002" test "$(on box1 umask)" = 0002
+for d in /var/lib/ostd/calibration /var/lib/ostd/calibration/history /var/lib/ostd/push /var/lib/ostd/push/releases; do
+  check "$d is the group ostd's, setgid, not for others" test "$(owner_mode box1 "$d")" = "ostd ostd drwxrws---"
+done
+check "the release admin pushed is the group ostd's to write" \
+  test "$(owner_mode box1 "$good")" = "admin ostd drwxrwsr-x"
+check "admin writes a calibration over SSH, without sudo" \
+  run_to "$t/cal-admin.txt" on box1 ostd calibrate camera --import "$cal" --base "$cal" --out "$cal"
+check "it is admin's, in the group ostd" test "$(owner_mode box1 "$cal")" = "admin ostd -rw-r--r--"
+check "and so is its history entry" \
+  test -z "$(on box1 find /var/lib/ostd/calibration/history -type f ! -group ostd)"
+check "the daemon's user then rolls the store back" \
+  run_to "$t/cal-ostd.txt" on box1 sudo -u ostd ostd calibration rollback previous --config /etc/ostd/ostd.toml
+check "and admin rolls back what the daemon's user wrote" \
+  run_to "$t/cal-admin2.txt" on box1 ostd calibration rollback previous --config /etc/ostd/ostd.toml
+check "the daemon took the calibration admin wrote" no_calibration_problem box1
+
 # --- systemd restarts a killed daemon, and a hung one through the watchdog.
 pid=$(main_pid box1)
 on box1 sudo systemctl kill --signal=SIGKILL ostd.service
@@ -190,7 +218,6 @@ check "the journal names the watchdog" has "$t/restarts.txt" "Watchdog timeout"
 # --- Power cut while calibrations are written: a readable calibration after the boot.
 # The daemon's user writes them, as a recalibration on the box does; each rollback
 # rewrites the current file and the history (temporary file, fsync, rename, fsync).
-cal=/var/lib/ostd/calibration/device.yaml
 on box1 sudo -u ostd ostd calibrate camera --import "$cal" --base "$cal" --out "$cal" >/dev/null
 on box1 "sudo -u ostd sh -c 'while :; do ostd calibration rollback previous --config /etc/ostd/ostd.toml >/dev/null 2>&1; done' </dev/null >/dev/null 2>&1 &"
 n0=$(on box1 ls /var/lib/ostd/calibration/history | wc -l)
@@ -208,7 +235,7 @@ check "ostd.service comes up again" wait_active box1
 on box1 ostd calibration show >"$t/cal-show.txt" 2>&1 && ok=1 || ok=0
 check "the current calibration is readable" test "$ok" = 1
 check "it is one of the written ones" grep -Eq "method: \"?(paper-table-1|camera-import-opencv)" "$t/cal-show.txt"
-check "the daemon loaded it" bash -c "[ -z \"\$(ssh -F '$t/ssh_config' box1 ostdctl --json status | python3 -c 'import json,sys; print(json.load(sys.stdin)[\"status\"].get(\"calibration_problem\",\"\"))')\" ]"
+check "the daemon loaded it" no_calibration_problem box1
 check "no half-written file is left in the store" \
   test -z "$(on box1 find /var/lib/ostd/calibration -name '.*.tmp-*')"
 check "the machine id survived" test "$(on box1 cat /etc/machine-id)" = "$id1"
