@@ -16,7 +16,7 @@ DEPS := build-essential cmake ninja-build pkg-config \
         libeigen3-dev libopencv-dev libopencv-contrib-dev \
         libtomlplusplus-dev nlohmann-json3-dev libcli11-dev libassimp-dev libapriltag-dev \
         libjpeg-dev libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri libdrm-dev libgbm-dev \
-        libgdcm-dev libniftiio-dev libznz-dev zlib1g-dev python3-pydicom python3-numpy \
+        libgdcm-dev libniftiio-dev libnifti2-dev libznz-dev zlib1g-dev python3-pydicom python3-numpy \
         python3-nibabel \
         libgtest-dev libgmock-dev libbenchmark-dev \
         clang-format clang-tidy cppcheck opencv-doc \
@@ -43,7 +43,8 @@ FUZZ_SEED    ?=
 ASAN_BUILD   ?= build-asan
 
 .PHONY: all build deps deps-backports deps-fuzz test test-asan fuzz run bench example-ct lint \
-        format clean deb vm-deps vm-test image-deps image image-qemu-amd64 image-rpi4 image-test
+        format clean deb deb-arm64 test-arm64 vm-deps vm-test image-deps image image-qemu-amd64 \
+        image-rpi4 image-test
 
 all: build
 
@@ -87,13 +88,29 @@ vm-test: deps vm-deps
 # arm64 packages' scripts of the rpi4 image, Ansible for the classroom playbook. Downloads
 # are cached in $(IMAGE_CACHE), outside the work tree.
 IMAGE_DEPS := mmdebstrap qemu-system-x86 qemu-utils ovmf dosfstools mtools fdisk e2fsprogs \
-              openssh-client python3 ansible qemu-user-static binfmt-support arch-test
+              openssh-client python3 ansible qemu-user-static binfmt-support arch-test zstd cpio
 IMAGE_CACHE ?= /var/cache/ostd-image
 IMAGE_DIR   := $(BUILD)/image
 # The SSH public key(s) that may log in to the box as admin (required by make image).
 AUTHORIZED_KEYS ?=
-# The arm64 ostd package for the rpi4 image; none yet: the image is then built without it.
+# The arm64 ostd package for the rpi4 image: by default the one `make deb-arm64` builds;
+# OSTD_DEB_ARM64=FILE takes another, OSTD_DEB_ARM64=none builds the image without ostd.
 OSTD_DEB_ARM64 ?=
+# The arm64 builds (firmware/cross-arm64.sh): cross-compiled in an amd64 chroot with the
+# arm64 build dependencies, kept in $(CROSS_CACHE) outside the work tree; the tests run
+# under qemu-user. ARM64_TARGETS are the test programs test-arm64 builds (all: every
+# one), ARM64_TESTS a ctest regular expression of the tests it runs of them. The default
+# programs are the unit tests of the model, calibration, config, tracking, overlay (Mesa's
+# llvmpipe, emulated), controls and control protocol: a full build and run under
+# qemu-user take far longer on two cores (firmware/README.md).
+CROSS_CACHE ?= /var/cache/ostd-cross
+DEB_ARM64_DIR := $(BUILD)/deb-arm64
+ARM64_BUILD ?= build-arm64
+ARM64_TARGETS ?= test_model test_eye_camera_solver test_spaam_solver test_calibration_file \
+                 test_calibration_store test_config test_common test_control_protocol \
+                 test_pose_filter test_pose_check test_mesh_loader test_controls \
+                 test_render_quality test_guided_spaam test_tracking test_overlay
+ARM64_TESTS ?=
 image-deps:
 	$(call install_missing,$(IMAGE_DEPS),)
 	@firmware/binfmt.sh
@@ -106,12 +123,30 @@ image-qemu-amd64: image-deps deb
 	OSTD_IMAGE_CACHE=$(IMAGE_CACHE) firmware/build-image.sh qemu-amd64 $$(ls $(DEB_DIR)/ostd_*_amd64.deb) \
 	  $(AUTHORIZED_KEYS) $(IMAGE_DIR)/ostd-qemu-amd64.img
 
-image-rpi4: image-deps
+image-rpi4: image-deps $(if $(OSTD_DEB_ARM64),,deb-arm64)
 	@[ -n "$(AUTHORIZED_KEYS)" ] || { echo "make $@: give AUTHORIZED_KEYS=FILE, the SSH public key(s) that may log in (e.g. ~/.ssh/id_ed25519.pub)"; exit 2; }
 	mkdir -p $(IMAGE_DIR)
-	OSTD_IMAGE_CACHE=$(IMAGE_CACHE) firmware/build-image.sh rpi4 $(or $(OSTD_DEB_ARM64),none) \
+	OSTD_IMAGE_CACHE=$(IMAGE_CACHE) firmware/build-image.sh rpi4 \
+	  $(or $(OSTD_DEB_ARM64),$$(ls $(DEB_ARM64_DIR)/ostd_*_arm64.deb)) \
 	  $(AUTHORIZED_KEYS) $(IMAGE_DIR)/ostd-rpi4.img
 	firmware/check-rpi4-image.sh $(IMAGE_DIR)/ostd-rpi4.img
+
+# The arm64 package, cross-built by Debian's dpkg-buildpackage -a arm64 and checked as
+# `make deb` checks the amd64 one (lintian, check-deb.sh running the arm64 ostd under
+# qemu-user): $(DEB_ARM64_DIR)/ostd_<version>_arm64.deb.
+deb-arm64: image-deps
+	OSTD_CROSS_CACHE=$(CROSS_CACHE) OSTD_BACKPORTS='$(BACKPORTS)' JOBS=$(JOBS) \
+	  firmware/cross-arm64.sh deb $(DEB_ARM64_DIR)
+
+# The unit tests cross-built for arm64 in $(ARM64_BUILD) and run by ctest under qemu-user
+# (firmware/README.md): ARM64_TARGETS and ARM64_TESTS choose them; the service and push
+# tests (a systemd container and an sshd, as root on the host) are never run there: the
+# amd64 make test runs them.
+test-arm64: image-deps
+	OSTD_CROSS_CACHE=$(CROSS_CACHE) OSTD_BACKPORTS='$(BACKPORTS)' JOBS=$(JOBS) \
+	  OSTD_ARM64_TARGETS='$(ARM64_TARGETS)' \
+	  OSTD_CTEST_ARGS="--timeout 1500 $(if $(ARM64_TESTS),-R '$(ARM64_TESTS)') -E '^(service|push)\.|_NOT_BUILT$$'" \
+	  firmware/cross-arm64.sh test $(ARM64_BUILD)
 
 # Builds the qemu-amd64 image with a key of its own and checks the booted box from the
 # host (firmware/image-test.sh), pushing with the package's own ostd (unpacked, as on a
@@ -229,4 +264,4 @@ format:
 	clang-format -i $$(git ls-files '*.cpp' '*.hpp')
 
 clean:
-	rm -rf $(BUILD) $(ASAN_BUILD) $(FUZZ_BUILD)
+	rm -rf $(BUILD) $(ASAN_BUILD) $(FUZZ_BUILD) $(ARM64_BUILD)
