@@ -16,6 +16,9 @@ CONSOLE=ttyS0,115200
 
 # The EFI system partition: systemd-boot as the removable-media loader (no NVRAM entry
 # needed), the kernel and initrd beside it, one entry that boots the root read-only.
+# no_timer_check: under QEMU's emulation on a loaded machine the kernel's early check that
+# the IO-APIC timer ticks can miss its window and panic ("IO-APIC + timer doesn't work!",
+# seen in make image-test at a load of 17 on two cores); the emulated timer does work.
 board_boot_files() {
   local root=$1 boot=$2 kernel initrd
   kernel=$(ls "$root"/boot/vmlinuz-* | sort -V | tail -1)
@@ -26,5 +29,6 @@ board_boot_files() {
   cp "$initrd" "$boot/initrd.img"
   printf 'default ostd.conf\ntimeout 0\n' >"$boot/loader/loader.conf"
   printf '%s\n' "title ostd (${kernel##*/vmlinuz-})" 'linux /vmlinuz' 'initrd /initrd.img' \
-    "options root=LABEL=$ROOT_LABEL ro rootwait console=$CONSOLE" >"$boot/loader/entries/ostd.conf"
+    "options root=LABEL=$ROOT_LABEL ro rootwait console=$CONSOLE no_timer_check" \
+    >"$boot/loader/entries/ostd.conf"
 }
