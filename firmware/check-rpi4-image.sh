@@ -35,6 +35,18 @@ for f in start4.elf fixup4.dat bcm2711-rpi-4-b.dtb config.txt cmdline.txt; do
   check "the firmware partition holds $f" has "$t/boot.list" "::/$f\$"
 done
 check "and the kernel and the initrd" bash -c "grep -q '::/vmlinuz-' '$t/boot.list' && grep -q '::/initrd.img-' '$t/boot.list'"
+# The initramfs finds the root: the SD card's controller driver, ext4 and USB storage (all
+# modules in Debian's arm64 kernel; mmc_block and the PCIe bridge are built in) are
+# in it (a cpio, compressed with zstd, or with gzip where the image has no zstd, as
+# initramfs-tools falls back to).
+mcopy -n -i "$t/boot.fat" "::$(sed -n 's|^::/\(initrd.img-[^ ]*\)$|\1|p' "$t/boot.list" | head -1)" "$t/initrd.img"
+{ zstd -q -dc "$t/initrd.img" 2>/dev/null || gzip -dc "$t/initrd.img"; } | cpio -it --quiet >"$t/initrd.list" 2>/dev/null || true
+check "the initramfs can be listed" test -s "$t/initrd.list"
+for m in sdhci-iproc ext4 usb-storage; do
+  check "the initramfs holds $m" grep -q "/$m\.ko" "$t/initrd.list"
+done
+check "and no network-root drivers (MODULES=most's net class left out)" \
+  bash -c "! grep -q '/kernel/drivers/net/ethernet/' '$t/initrd.list'"
 mtype -i "$t/boot.fat" ::config.txt >"$t/config.txt"
 mtype -i "$t/boot.fat" ::cmdline.txt >"$t/cmdline.txt"
 check "config.txt boots the arm64 kernel" has "$t/config.txt" "^arm_64bit=1"
@@ -68,8 +80,22 @@ check "admin has an authorized key" bash -c "debugfs -R 'cat /home/admin/.ssh/au
 check "sshd takes keys only" bash -c "debugfs -R 'cat /etc/ssh/sshd_config.d/ostd.conf' '$t/root.ext4' 2>/dev/null | grep -q '^PasswordAuthentication no'"
 if e2 root "stat /usr/bin/ostd" | grep -q "Type: regular"; then
   check "the ostd package is installed" true
+  e2 root "stat /etc/systemd/system/multi-user.target.wants/ostd.service" >"$t/wants.txt"
+  check "ostd.service is enabled" has "$t/wants.txt" "Type: symlink"
+  e2 root "cat /usr/lib/tmpfiles.d/ostd.conf" >"$t/tmpfiles.conf"
+  check "its tmpfiles make the calibration store the group ostd's, setgid" \
+    grep -Eq '^d /var/lib/ostd/calibration +2770 ostd ostd' "$t/tmpfiles.conf"
+  # The arm64 ostd run under qemu-user on the image's own /usr: every library it links
+  # is in the image, at the version it was built against (the dynamic loader says
+  # which one is missing otherwise).
+  mkdir -p "$t/root"
+  debugfs -R "rdump /usr $t/root" "$t/root.ext4" 2>/dev/null
+  ln -s usr/lib "$t/root/lib"
+  check "the arm64 ostd runs on the image's libraries (qemu-user)" \
+    bash -c "qemu-aarch64-static -L '$t/root' '$t/root/usr/bin/ostd' --version >'$t/version.txt' 2>&1"
+  check "and is this tree's version" has "$t/version.txt" "$(dpkg-parsechangelog -l "$src/debian/changelog" -S Version | sed 's/-[^-]*$//')"
 else
-  echo "NOTE: the image holds no ostd package (OSTD_DEB_ARM64 was not given)"
+  echo "NOTE: the image holds no ostd package (built with OSTD_DEB_ARM64=none)"
 fi
 echo "$passes passed, $fails failed"
 [ "$fails" -eq 0 ]

@@ -11,6 +11,16 @@ BOARD_CONFIG=board/rpi4/ostd.toml
 # firmware-brcm80211 and bluez-firmware: the Pi 4's Wi-Fi and Bluetooth, as Debian's
 # images have them.
 PACKAGES="linux-image-arm64 raspi-firmware firmware-brcm80211 bluez-firmware"
+# The initramfs is made once, by board_customize, after every package is installed. Left
+# to the packages it is made at least twice under qemu-user: by the kernel's postinst
+# (update-initramfs -c, while later packages' hooks may not be there yet) and again by
+# initramfs-tools' trigger (update-initramfs -u) once raspi-firmware, udev and the rest
+# are configured. Each time mkinitramfs runs several programs for each of the ~2000
+# modules that MODULES=most takes (realpath, readlink, mkdir, cp, modinfo), every one an
+# emulated process start (firmware/README.md has the figures).
+# INITRD=No is the kernel hook's own switch (/etc/kernel/postinst.d/initramfs-tools); with
+# no initramfs made, the trigger's -u finds no version to update and does nothing.
+export INITRD=No
 BOOT_LABEL=RASPIFIRM
 ROOT_LABEL=RASPIROOT
 BOOT_PART_TYPE=c
@@ -42,6 +52,13 @@ board_customize() {
   if grep -q '^#\?CONSOLES=' "$conf"; then sed -i 's|^#\?CONSOLES=.*|CONSOLES="ttyS1,115200"|' "$conf"
   else echo 'CONSOLES="ttyS1,115200"' >>"$conf"; fi
   kver=$(ls "$root/lib/modules" | sort -V | tail -1)
+  # The one initramfs (see INITRD above), with the box's module selection
+  # (rootfs/rpi4/etc/initramfs-tools: MODULES=most's storage and USB classes, without its
+  # network-root and other classes a Pi does not boot from). Its post-update hook copies
+  # it to /boot/firmware; raspi-firmware's kernel hook then writes config.txt and
+  # cmdline.txt with the settings above.
+  [ ! -e "$root/boot/initrd.img-$kver" ] || { echo "build-image: an initramfs was made during the installation (INITRD=No ignored?)" >&2; return 1; }
+  chroot "$root" env -u INITRD update-initramfs -c -k "$kver"
   chroot "$root" /etc/kernel/postinst.d/z50-raspi-firmware "$kver"
   sed -i -e 's/ rw / ro /' -e 's/ rw$/ ro/' "$root/boot/firmware/cmdline.txt"
   # Debian's images drop cma=64M on the Pi 4, whose firmware sets the CMA area itself.
