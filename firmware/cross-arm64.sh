@@ -155,8 +155,13 @@ EOF
   # OSTD_CTEST_ARGS leave out.
   targets=${OSTD_ARM64_TARGETS:-all}
   echo "cross-arm64: building $targets for arm64 in $out (log: $out/build.log)"
+  # GoogleTest's test discovery runs each test program for its list of tests, with a
+  # 5 s limit; under qemu-user on a loaded machine loading OpenCV alone can take longer
+  # (test_mesh_loader timed out at build time here). PRE_TEST moves the discovery from the
+  # build to ctest, where it runs once per program before its tests.
   in_chroot "$out" /bin/sh -c "cmake -S /src -B /work -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-      -DCMAKE_TOOLCHAIN_FILE=/work/toolchain.cmake && cmake --build /work -j$jobs --target $targets" \
+      -DCMAKE_TOOLCHAIN_FILE=/work/toolchain.cmake -DCMAKE_GTEST_DISCOVER_TESTS_DISCOVERY_MODE=PRE_TEST \
+      && cmake --build /work -j$jobs --target $targets" \
     >"$out/build.log" 2>&1 || { tail -40 "$out/build.log"; fail "the arm64 build failed"; }
   for prog in "$out"/bin/test_*; do
     readelf -h "$prog" | grep -q 'Machine: *AArch64' || fail "$prog is not an arm64 program"
