@@ -50,6 +50,7 @@ NATIVE="build-essential crossbuild-essential-arm64 dpkg-dev debhelper fakeroot l
 HOST="libeigen3-dev libopencv-dev libopencv-contrib-dev libtomlplusplus-dev nlohmann-json3-dev \
   libcli11-dev libassimp-dev libjpeg-dev libegl-dev libgles-dev libdrm-dev libgbm-dev \
   libgdcm-dev libniftiio-dev libnifti2-dev libznz-dev zlib1g-dev libsystemd-dev libarchive-dev \
+  libsqlite3-dev libcairo2-dev \
   libgpiod-dev libcamera-dev \
   libgtest-dev libgmock-dev libbenchmark-dev libapriltag-dev libegl-mesa0 libgl1-mesa-dri"
 includes=$(for p in $NATIVE; do echo "$p"; done; for p in $HOST; do echo "$p:arm64"; done)
