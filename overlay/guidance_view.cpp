@@ -124,8 +124,8 @@ Vector2d target_ring_px(const GuidanceView& view, const Eigen::Matrix<double, 3,
 
 // ---- drawing -----------------------------------------------------------------------------
 
-GuidanceDrawer::GuidanceDrawer() {
-  program_ = link_program(shaders::kFlatVert, shaders::kFlatFrag, "flat");
+GuidanceDrawer::GuidanceDrawer()
+    : program_(link_program(shaders::kFlatVert, shaders::kFlatFrag, "flat")) {
   u_rgb_ = glGetUniformLocation(program_, "u_rgb");
   glGenVertexArrays(1, &vertex_array_);
   glGenBuffers(1, &vertex_buffer_);

@@ -13,7 +13,8 @@
 
 namespace ostd::overlay {
 
-// guidance::Band, by the case's safety margin m: green ≥ 2 m, amber from m, red < m.
+// guidance::Band, by the case's safety margin m: green ≥ 2 m, amber from m, red < m; in
+// guidance::Band's order, so that a static_cast converts one into the other.
 enum class GuidanceBand { kGreen, kAmber, kRed };
 
 struct GuidanceView {

@@ -10,8 +10,7 @@
 
 namespace ostd::overlay {
 
-TextLayer::TextLayer() {
-  program_ = link_program(shaders::kTextVert, shaders::kTextFrag, "text");
+TextLayer::TextLayer() : program_(link_program(shaders::kTextVert, shaders::kTextFrag, "text")) {
   u_rect_ = glGetUniformLocation(program_, "u_rect_ndc");
   u_rgb_ = glGetUniformLocation(program_, "u_rgb");
   u_sampler_ = glGetUniformLocation(program_, "u_text");

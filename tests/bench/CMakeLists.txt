@@ -1,6 +1,6 @@
 find_package(benchmark REQUIRED)
 add_executable(bench_pipeline bench_pipeline.cpp allocation_counter.cpp)
-target_link_libraries(bench_pipeline PRIVATE benchmark::benchmark ostd_commands ostd_bench)
+target_link_libraries(bench_pipeline PRIVATE benchmark::benchmark ostd_commands ostd_bench ostd_guidance)
 target_compile_definitions(bench_pipeline PRIVATE OSTD_SOURCE_DIR="${OSTD_SOURCE_DIR}")
 
 # The accuracy experiment on its reduced set: accuracy bounds, never timing.

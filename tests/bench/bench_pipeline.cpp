@@ -5,10 +5,12 @@
 
 #include <array>
 #include <filesystem>
+#include <memory>
 #include <random>
 
 #include "daemon/bench/sim_frames.hpp"
 #include "daemon/capture/frame_source.hpp"
+#include "daemon/guidance/guidance.hpp"
 #include "daemon/model/calibration.hpp"
 #include "daemon/runtime/session.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
@@ -72,25 +74,117 @@ BENCHMARK(BM_Track640x480)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Track640x480FullFrame)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TrackBoard640x480)->Unit(benchmark::kMillisecond);
 
-void BM_RenderExampleCase430x240(benchmark::State& state) {
-  const runtime::Session session =
+// The shipped session's case drawn on its display, the marker 400 mm in front of the
+// camera (the XY table's start).
+struct ExampleRendering {
+  runtime::Session session =
       runtime::load_session(std::filesystem::path(OSTD_SOURCE_DIR) / "config/ostd.toml");
-  auto display = overlay::open_offscreen_display(session.calibration.display_width,
-                                                 session.calibration.display_height);
-  overlay::Renderer renderer(*display, session.scene);
-  display->make_current();
-  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
-  T.topLeftCorner<3, 3>() = Eigen::Vector3d(1, -1, -1).asDiagonal();
-  T.topRightCorner<3, 1>() << 0, -100, 400;
+  std::unique_ptr<overlay::Display> display = overlay::open_offscreen_display(
+      session.calibration.display_width, session.calibration.display_height);
+  overlay::Renderer renderer{*display, session.scene};
   overlay::DrawParams params;
-  params.state = overlay::TrackingState::kTracking;
-  params.P_display_marker = model::display_projection(session.calibration, T);
-  for (auto _ : state) {
+
+  ExampleRendering() {
+    display->make_current();
+    Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+    T.topLeftCorner<3, 3>() = Eigen::Vector3d(1, -1, -1).asDiagonal();
+    T.topRightCorner<3, 1>() << 0, -100, 400;
+    params.state = overlay::TrackingState::kTracking;
+    params.P_display_marker = model::display_projection(session.calibration, T);
+  }
+  void frame() {
     renderer.draw(params);
     benchmark::DoNotOptimize(display->present());
   }
+};
+
+void BM_RenderExampleCase430x240(benchmark::State& state) {
+  ExampleRendering example;
+  for (auto _ : state) example.frame();
 }
 BENCHMARK(BM_RenderExampleCase430x240)->Unit(benchmark::kMillisecond);
+
+// The guidance's figures for one drill pose on the example case: the nerve distance
+// through the BVH over the canal's 1056 triangles, and near the canal (inside its box)
+// the winding number over all of them. The tips walk down the plan's axis from 5 mm above
+// the entry to 1 mm past the apex and on into the canal, as a drilling does.
+void BM_GuidanceFiguresExampleCanal(benchmark::State& state) {
+  const runtime::Session session =
+      runtime::load_session(std::filesystem::path(OSTD_SOURCE_DIR) / "config/ostd.toml");
+  const config::CasePlan& plan = session.case_description.plan.value();
+  const overlay::SceneObject* canal = nullptr;
+  for (const auto& o : session.scene)
+    if (o.name == plan.nerve_object) canal = &o;
+  const guidance::NerveSurface nerve(canal->mesh.positions, canal->mesh.indices,
+                                     canal->T_marker_object);
+  const Eigen::Vector3d entry(plan.entry_mm[0], plan.entry_mm[1], plan.entry_mm[2]);
+  std::vector<guidance::DrillPose> poses;
+  for (double depth = -5; depth <= 14; depth += 0.1) {
+    poses.push_back({entry - Eigen::Vector3d(0, 0, depth), -Eigen::Vector3d::UnitZ()});
+  }
+  std::size_t i = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(guidance::compute_figures(plan, nerve, poses[i]));
+    i = (i + 1) % poses.size();
+  }
+  state.counters["triangles"] = static_cast<double>(nerve.triangle_count());
+}
+BENCHMARK(BM_GuidanceFiguresExampleCanal)->Unit(benchmark::kMicrosecond);
+
+// The nerve distance on a canal as fine as a CBCT segmentation's: a tube of 64 sides and
+// state.range(0) rings (128 triangles a ring), the tip 2 to 7 mm above it, outside its
+// box: the BVH's cost alone (the winding number, which visits every triangle, is
+// computed only inside the box).
+void BM_NerveDistanceFineCanal(benchmark::State& state) {
+  const auto rings = static_cast<int>(state.range(0));
+  std::vector<Eigen::Vector3f> positions;
+  std::vector<uint32_t> indices;
+  for (int r = 0; r < rings; ++r) {
+    for (int k = 0; k < 64; ++k) {
+      const double phi = 2 * M_PI * k / 64;
+      positions.emplace_back(static_cast<float>(0.1 * r), static_cast<float>(1.25 * std::cos(phi)),
+                             static_cast<float>(1.25 * std::sin(phi)));
+    }
+  }
+  for (uint32_t r = 0; r + 1 < static_cast<uint32_t>(rings); ++r) {
+    for (uint32_t k = 0; k < 64; ++k) {
+      const uint32_t a = r * 64 + k, b = r * 64 + (k + 1) % 64;
+      indices.insert(indices.end(), {a, a + 64, b, b, a + 64, b + 64});
+    }
+  }
+  const guidance::NerveSurface nerve(positions, indices);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> along(0, 0.1 * rings), side(3, 8);
+  std::vector<Eigen::Vector3d> tips;
+  for (int k = 0; k < 256; ++k) tips.emplace_back(along(rng), 0, side(rng));  // above its box
+  std::size_t i = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(nerve.nearest(tips[i]));
+    i = (i + 1) % tips.size();
+  }
+  state.counters["triangles"] = static_cast<double>(nerve.triangle_count());
+}
+BENCHMARK(BM_NerveDistanceFineCanal)->Arg(100)->Arg(1000)->Unit(benchmark::kMicrosecond);
+
+// The example case with the guidance view over it (the drill on the plan, 3 mm deep),
+// against BM_RenderExampleCase430x240 without it: what the view adds to a frame.
+void BM_RenderExampleCaseWithGuidance430x240(benchmark::State& state) {
+  ExampleRendering example;
+  const config::CasePlan& plan = example.session.case_description.plan.value();
+  overlay::GuidanceView view;
+  view.tip_mm = Eigen::Vector3d(plan.entry_mm[0], plan.entry_mm[1], plan.entry_mm[2] - 3);
+  view.direction = -Eigen::Vector3d::UnitZ();
+  view.depth_mm = 3;
+  view.depth_remaining_mm = 7;
+  int frame = 0;
+  for (auto _ : state) {
+    // A figure that changes every frame, as a drilling's do: its text is drawn again.
+    view.nerve_distance_mm = 5.5 - 0.1 * (frame++ % 30);
+    example.params.guidance = view;
+    example.frame();
+  }
+}
+BENCHMARK(BM_RenderExampleCaseWithGuidance430x240)->Unit(benchmark::kMillisecond);
 
 // One frame's filtering: update with the measured pose, then predict to display time.
 // The poses are a static marker with tracker-like noise, made before timing starts.

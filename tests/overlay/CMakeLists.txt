@@ -8,7 +8,9 @@ add_executable(test_overlay
   test_example_case.cpp
   test_volume_render.cpp
   test_guidance_view.cpp)
-target_link_libraries(test_overlay PRIVATE ostd_overlay tomlplusplus::tomlplusplus GTest::gtest_main)
+# The guidance view's picture of the example case takes its figures from daemon/guidance.
+target_link_libraries(test_overlay PRIVATE ostd_overlay ostd_guidance ostd_config tomlplusplus::tomlplusplus
+  GTest::gtest_main)
 target_compile_definitions(test_overlay PRIVATE
   OSTD_SOURCE_DIR="${OSTD_SOURCE_DIR}"
   OSTD_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}"

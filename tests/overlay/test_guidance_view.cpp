@@ -7,10 +7,14 @@
 #include <Eigen/Geometry>
 
 #include <cmath>
+#include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <numbers>
 #include <vector>
 
+#include "daemon/config/case_parser.hpp"
+#include "daemon/guidance/guidance.hpp"
 #include "overlay/display.hpp"
 #include "overlay/renderer.hpp"
 #include "tests/overlay/overlay_test_support.hpp"
@@ -18,6 +22,7 @@
 namespace ostd::overlay {
 namespace {
 
+namespace fs = std::filesystem;
 using Eigen::Vector2d;
 using Eigen::Vector3d;
 using test::kHeight;
@@ -31,7 +36,7 @@ cv::Vec3b rgb8(const std::array<float, 3>& rgb, float intensity = 1.0f) {
 // The plan of the example case: straight down the case's z at (17, -45), entry at 20.5.
 const Vector3d kEntry(17.011, -45.171, 20.5);
 
-class GuidanceView_ : public ::testing::Test {
+class GuidanceViewDraw : public ::testing::Test {
  protected:
   void SetUp() override { display_ = open_offscreen_display(kWidth, kHeight); }
 
@@ -84,7 +89,7 @@ class GuidanceView_ : public ::testing::Test {
   std::unique_ptr<Display> display_;
 };
 
-TEST_F(GuidanceView_, TheLayoutFitsTheMicrodisplayBesideTheIndicator) {
+TEST_F(GuidanceViewDraw, TheLayoutFitsTheMicrodisplayBesideTheIndicator) {
   const TargetLayout l = target_layout(kWidth, kHeight);
   const IndicatorRect indicator = indicator_rect(kHeight);
   EXPECT_GT(l.centre.y() - l.radius_px, indicator.row + indicator.size + 5)
@@ -95,7 +100,7 @@ TEST_F(GuidanceView_, TheLayoutFitsTheMicrodisplayBesideTheIndicator) {
   EXPECT_EQ(l.radius_px, 44);
 }
 
-TEST_F(GuidanceView_, TheDotMovesWithTheEntryOffsetAsTheTraineeSeesIt) {
+TEST_F(GuidanceViewDraw, TheDotMovesWithTheEntryOffsetAsTheTraineeSeesIt) {
   const test::Matrix34d P = from_above();
   const auto [right, down] = target_axes(P, -Vector3d::UnitZ());
   EXPECT_NEAR((right - Vector3d::UnitX()).norm(), 0, 1e-9);
@@ -127,7 +132,7 @@ TEST_F(GuidanceView_, TheDotMovesWithTheEntryOffsetAsTheTraineeSeesIt) {
   }
 }
 
-TEST_F(GuidanceView_, TheRingShowsWhereTheDrillLeansScaledByItsAngle) {
+TEST_F(GuidanceViewDraw, TheRingShowsWhereTheDrillLeansScaledByItsAngle) {
   const test::Matrix34d P = from_above();
   const TargetLayout l = target_layout(kWidth, kHeight);
   const double px_per_deg = l.radius_px / kTargetFullScaleDeg;
@@ -149,7 +154,7 @@ TEST_F(GuidanceView_, TheRingShowsWhereTheDrillLeansScaledByItsAngle) {
   EXPECT_NEAR((in_picture(centred) - l.centre.cast<double>()).norm(), 0, 0.5);
 }
 
-TEST_F(GuidanceView_, TheAlarmFrameAndNerveAreThereExactlyWhenTheAlarmIs) {
+TEST_F(GuidanceViewDraw, TheAlarmFrameAndNerveAreThereExactlyWhenTheAlarmIs) {
   const test::Matrix34d P = from_above();
   const TargetLayout l = target_layout(kWidth, kHeight);
   const cv::Vec3b red = rgb8(kBandRedRgb);
@@ -196,7 +201,7 @@ TEST_F(GuidanceView_, TheAlarmFrameAndNerveAreThereExactlyWhenTheAlarmIs) {
   EXPECT_EQ(test::lit_pixels(draw(v, P, TrackingState::kTracking, 0.0)), 0);
 }
 
-TEST_F(GuidanceView_, TheNerveFigureHasItsBandsColour) {
+TEST_F(GuidanceViewDraw, TheNerveFigureHasItsBandsColour) {
   const test::Matrix34d P = from_above();
   const TargetLayout l = target_layout(kWidth, kHeight);
   const cv::Rect nerve_line(l.figures_column, l.figures_row + 3 * l.figures_pitch, 110,
@@ -223,7 +228,7 @@ TEST_F(GuidanceView_, TheNerveFigureHasItsBandsColour) {
   }
 }
 
-TEST_F(GuidanceView_, TheDrillAxisLandsOnItsProjectedPixels) {
+TEST_F(GuidanceViewDraw, TheDrillAxisLandsOnItsProjectedPixels) {
   // An oblique eye, the drill 5 mm right of the plan and leaning, so that nothing of the
   // axis lines up with the display's rows or columns.
   const test::Matrix34d P =
@@ -265,7 +270,7 @@ TEST_F(GuidanceView_, TheDrillAxisLandsOnItsProjectedPixels) {
   EXPECT_EQ(test::find_colour(right_half, cyan, 1).pixels, 0);
 }
 
-TEST_F(GuidanceView_, TheDepthBarFillsToTheDepthAndGoesRedPastTheApex) {
+TEST_F(GuidanceViewDraw, TheDepthBarFillsToTheDepthAndGoesRedPastTheApex) {
   const test::Matrix34d P = from_above();
   const TargetLayout l = target_layout(kWidth, kHeight);
   const cv::Rect bar(l.bar_column, l.bar_row, l.bar_width,
@@ -283,6 +288,77 @@ TEST_F(GuidanceView_, TheDepthBarFillsToTheDepthAndGoesRedPastTheApex) {
   EXPECT_EQ(test::find_colour(past, rgb8(kDrillRgb), 1).pixels, l.bar_width * l.bar_length);
   EXPECT_EQ(test::find_colour(past, rgb8(kBandRedRgb), 1).pixels, l.bar_width * 9)
       << "1 mm past the apex: 8.8 rows";
+}
+
+}  // namespace
+}  // namespace ostd::overlay
+
+namespace ostd::overlay {
+namespace {
+
+// The picture of the README: the example case seen as test_example_case sees it, the
+// drill 1 mm off the planned entry and leaning 5°, 8.3 mm deep, its figures computed by
+// daemon/guidance from the case's plan and canal, as the frame loop will.
+TEST(GuidanceExample, TheExampleCaseWithADrillOffItsPlan) {
+  const fs::path case_file = test::example_case_dir() / "case.toml";
+  const config::Parsed<config::Case> parsed = config::parse_case_file(case_file);
+  ASSERT_TRUE(parsed.value && parsed.value->plan);
+  const config::CasePlan& plan = *parsed.value->plan;
+  const auto objects = test::load_case(case_file);
+  const SceneObject* canal = nullptr;
+  for (const auto& o : objects)
+    if (o.name == plan.nerve_object) canal = &o;
+  ASSERT_NE(canal, nullptr);
+  const guidance::NerveSurface nerve(canal->mesh.positions, canal->mesh.indices,
+                                     canal->T_marker_object);
+  const Vector3d entry(plan.entry_mm[0], plan.entry_mm[1], plan.entry_mm[2]);
+  const double tilt = 5 * std::numbers::pi / 180;
+  const Vector3d direction(std::sin(tilt), 0, -std::cos(tilt));
+  const guidance::DrillPose drill{entry + Vector3d(1, 0, 0) + 8.3 / std::cos(tilt) * direction,
+                                  direction};
+  const guidance::Figures f = guidance::compute_figures(plan, nerve, drill);
+  std::printf(
+      "guidance figures: offset %.2f mm, angle %.2f deg, depth remaining %.2f mm, "
+      "nerve %.2f mm (%s)\n",
+      f.entry_offset_mm, f.angle_deg, f.depth_remaining_mm, f.nerve_distance_mm,
+      guidance::to_string(f.band));
+  EXPECT_NEAR(f.angle_deg, 5, 1e-9);
+  EXPECT_NEAR(f.depth_remaining_mm, 10 - 8.3, 1e-9);
+  EXPECT_EQ(f.band, guidance::Band::kAmber) << f.nerve_distance_mm;
+
+  // guidance::Figures → overlay::GuidanceView, field by field.
+  GuidanceView view;
+  view.tip_mm = drill.tip_mm;
+  view.direction = drill.direction;
+  view.plan_axis = -Vector3d::UnitZ();
+  view.planned_depth_mm = 10;
+  view.lateral_offset_mm = f.lateral_offset_mm;
+  view.tilt = f.tilt;
+  view.angle_deg = f.angle_deg;
+  view.depth_mm = f.depth_mm;
+  view.depth_remaining_mm = f.depth_remaining_mm;
+  view.nerve_distance_mm = f.nerve_distance_mm;
+  view.band = static_cast<GuidanceBand>(f.band);
+  view.alarm = f.within_margin;
+
+  const Vector3d jaw_centre(0, -50, 12);
+  const test::Matrix34d P = test::look_at(
+      test::display_intrinsics(), jaw_centre + Vector3d(65, -95, 125), jaw_centre, {0, 1, 0});
+  const auto display = open_offscreen_display(test::kWidth, test::kHeight);
+  Renderer renderer(*display, objects);
+  DrawParams params{P, TrackingState::kTracking, 1.0};
+  params.guidance = view;
+  renderer.draw(params);
+  display->present();
+  const cv::Mat picture = display->read_pixels();
+  std::printf("guidance picture: %s\n", test::write_png(picture, "guidance_example.png").c_str());
+  EXPECT_GT(test::find_colour(picture, rgb8(kBandAmberRgb), 1).pixels, 30) << "NRV in amber";
+  EXPECT_TRUE([&] {
+    const Vector2d uv = test::project(P, drill.tip_mm - 10 * direction);
+    const auto& p = picture.at<cv::Vec4b>(static_cast<int>(std::lround(uv.y())),
+                                          static_cast<int>(std::lround(uv.x())));
+    return p[0] <= 1 && std::abs(p[1] - 230) <= 1 && p[2] == 255;
+  }()) << "the axis over the jaw";
 }
 
 }  // namespace
