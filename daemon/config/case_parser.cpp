@@ -386,6 +386,7 @@ void read_plan(Checker& c, const toml::table& table, const std::vector<CaseObjec
   });
   if (!is_object) {
     std::vector<std::string> names;
+    names.reserve(objects.size());
     for (const CaseObject& o : objects) names.push_back(o.name);
     std::string message = in_quotes(plan.nerve_object) +
                           (t.has("nerve_object") ? "" : " (the default)") +

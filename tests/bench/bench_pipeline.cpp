@@ -156,6 +156,7 @@ void BM_NerveDistanceFineCanal(benchmark::State& state) {
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> along(0, 0.1 * rings), side(3, 8);
   std::vector<Eigen::Vector3d> tips;
+  tips.reserve(256);
   for (int k = 0; k < 256; ++k) tips.emplace_back(along(rng), 0, side(rng));  // above its box
   std::size_t i = 0;
   for (auto _ : state) {

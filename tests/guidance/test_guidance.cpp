@@ -284,6 +284,7 @@ std::vector<Vector3d> scripted_drilling(const config::CasePlan& plan, double off
   std::mt19937 random(13);
   std::uniform_real_distribution<double> jitter(-noise, noise);
   std::vector<Vector3d> tips;
+  tips.reserve(along.size());
   for (const double s : along) {
     tips.push_back(start + s * h + Vector3d(jitter(random), jitter(random), jitter(random)));
   }
@@ -326,6 +327,7 @@ TEST(FinalHole, RecoversTheScriptedEntryOffsetTiltAndDepth) {
 TEST(FinalHole, NoHoleIsSaidSo) {
   const config::CasePlan plan = vertical_plan();
   std::vector<Vector3d> hovering;
+  hovering.reserve(31);
   for (int i = 0; i < 30; ++i) hovering.push_back(entry_of(plan) + Vector3d(0.1 * i, 0, 2));
   std::string why;
   EXPECT_FALSE(find_hole(plan, hovering, &why));
