@@ -269,14 +269,16 @@ void draw_page(cairo_t* cr, const ReportInput& in) {
        8);
   const std::vector<Row> rows = figure_rows(in);
   double y = 108;
+  // Two columns, the first one the longer when the rows are odd in number.
+  const std::size_t per_column = (rows.size() + 1) / 2;
   for (std::size_t i = 0; i < rows.size(); ++i) {
-    const double x = i < (rows.size() + 1) / 2 ? 40 : 310;
-    const double yy = y + 14.0 * static_cast<double>(i % ((rows.size() + 1) / 2));
+    const double x = i < per_column ? 40 : 310;
+    const double yy = y + 14.0 * static_cast<double>(i % per_column);
     text(cr, x, yy, rows[i].name, 9);
     text_right(cr, x + 200, yy, rows[i].value, 9);
     text(cr, x + 205, yy, rows[i].unit, 9);
   }
-  y += 14.0 * static_cast<double>((rows.size() + 1) / 2) + 10;
+  y += 14.0 * static_cast<double>(per_column) + 10;
   const double t_end = std::max(in.figures.duration_s, 1e-3);
   const double h = 118;
   plot(cr, {40, y, 515, h}, "Entry offset from the planned axis (mm)",
