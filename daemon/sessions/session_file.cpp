@@ -40,6 +40,15 @@ BodyState body_state_from_string(std::string_view text) {
               "\": expected tracking, low-confidence, lost or no-camera");
 }
 
+int64_t median_frame_interval_us(const RecordedSession& session) {
+  std::vector<int64_t> dt;
+  for (std::size_t i = 1; i < session.frames.size(); ++i)
+    dt.push_back(session.frames[i].t_capture_us - session.frames[i - 1].t_capture_us);
+  if (dt.empty()) return 0;
+  std::nth_element(dt.begin(), dt.begin() + static_cast<std::ptrdiff_t>(dt.size() / 2), dt.end());
+  return std::max<int64_t>(0, dt[dt.size() / 2]);
+}
+
 std::optional<std::string> RecordedSession::info_value(std::string_view key) const {
   for (const auto& [k, v] : info)
     if (k == key) return v;
@@ -262,6 +271,7 @@ struct SessionWriter::Impl {
         std::vector<Item> batch(std::make_move_iterator(queue.begin()),
                                 std::make_move_iterator(queue.end()));
         queue.clear();
+        writing = true;
         lock.unlock();
         std::string failure;
         try {
@@ -270,11 +280,13 @@ struct SessionWriter::Impl {
           failure = e.what();
         }
         lock.lock();
+        writing = false;
         if (!failure.empty() && problem.empty()) problem = failure + "; recording stopped";
       }
-      flush_wanted = false;
+      if (queue.empty() || !problem.empty()) flush_wanted = false;
       written.notify_all();
-      if (closing) return;
+      // Closing writes what was queued while the last batch was being written, too.
+      if (closing && (queue.empty() || !problem.empty())) return;
     }
   }
 
@@ -304,6 +316,7 @@ struct SessionWriter::Impl {
   std::condition_variable wake, written;
   std::deque<Item> queue;
   bool closing = false, flush_wanted = false;
+  bool writing = false;  // a batch taken off the queue is being written
   std::string problem;
   std::thread thread;
 };
@@ -390,7 +403,8 @@ void SessionWriter::flush() {
   std::unique_lock lock(impl_->mutex);
   impl_->flush_wanted = true;
   impl_->wake.notify_one();
-  impl_->written.wait(lock, [&] { return impl_->queue.empty() || !impl_->problem.empty(); });
+  impl_->written.wait(
+      lock, [&] { return (impl_->queue.empty() && !impl_->writing) || !impl_->problem.empty(); });
 }
 
 std::string SessionWriter::problem() const {
