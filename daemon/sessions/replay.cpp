@@ -79,14 +79,9 @@ cv::Mat eye_view(const cv::Mat& camera_bgr, const cv::Mat& display_rgba,
 
 namespace {
 
-// The median interval of the recorded captures, for the video's frame rate.
+// The video's frame rate: the recorded one.
 double recorded_fps(const RecordedSession& session) {
-  std::vector<int64_t> dt;
-  for (std::size_t i = 1; i < session.frames.size(); ++i)
-    dt.push_back(session.frames[i].t_capture_us - session.frames[i - 1].t_capture_us);
-  if (dt.empty()) return 30;
-  std::nth_element(dt.begin(), dt.begin() + static_cast<std::ptrdiff_t>(dt.size() / 2), dt.end());
-  const int64_t median = dt[dt.size() / 2];
+  const int64_t median = median_frame_interval_us(session);
   return median > 0 ? std::clamp(1e6 / static_cast<double>(median), 1.0, 120.0) : 30.0;
 }
 

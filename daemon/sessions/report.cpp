@@ -22,22 +22,13 @@ bool drawn(BodyState s) {
   return s == BodyState::kTracking || s == BodyState::kLowConfidence;
 }
 
-double median_interval_s(const RecordedSession& session) {
-  std::vector<int64_t> dt;
-  for (std::size_t i = 1; i < session.frames.size(); ++i)
-    dt.push_back(session.frames[i].t_capture_us - session.frames[i - 1].t_capture_us);
-  if (dt.empty()) return 0;
-  std::nth_element(dt.begin(), dt.begin() + static_cast<std::ptrdiff_t>(dt.size() / 2), dt.end());
-  return static_cast<double>(std::max<int64_t>(0, dt[dt.size() / 2])) * 1e-6;
-}
-
 }  // namespace
 
 SessionFigures session_figures(const RecordedSession& session) {
   SessionFigures f;
   f.frames = session.frames.size();
   if (session.frames.empty()) return f;
-  const double last_dt = median_interval_s(session);
+  const double last_dt = static_cast<double>(median_frame_interval_us(session)) * 1e-6;
   const int64_t t0 = session.frames.front().t_capture_us;
   bool alarm = false;
   for (std::size_t i = 0; i < session.frames.size(); ++i) {

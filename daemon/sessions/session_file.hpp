@@ -104,6 +104,10 @@ struct RecordedSession {
   std::optional<std::string> info_value(std::string_view key) const;
 };
 
+// The median interval between the recorded captures, µs (0 with fewer than two frames):
+// the session's frame period for a video's rate and for the last frame's duration.
+int64_t median_frame_interval_us(const RecordedSession& session);
+
 // Reads a whole session file. Throws ostd::Error naming the file and what is wrong: not
 // an SQLite file, not a session (application_id), a newer format, a table or column
 // missing, a value out of range (naming the frame and column).
