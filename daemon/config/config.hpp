@@ -62,7 +62,10 @@ struct SimConfig {
   double blur_sigma_px = 0.6;  // Gaussian defocus/motion blur, pixels; 0 = sharp
   double exposure = 1.0;       // gain on the scene's radiance; 1 = well exposed
   // "xy-table": the paper's experiment, the marker moved left and right in steps;
-  // "static": the marker held still at the start position.
+  // "static": the marker held still at the start position; with a [tool]: "pivot", the
+  // jaw held still and the tool's tip held at pivot_mm while the handpiece swings;
+  // "drilling", the jaw held still and the tool drilling the case's [plan] with the
+  // deviations below (see daemon/capture/sim_tool.hpp).
   std::string path = "xy-table";
   double distance_mm = 400.0;                        // marker to camera along the optical axis
   std::array<double, 2> center_mm = {0.0, -100.0};   // table's zero position, camera x, y
@@ -71,6 +74,19 @@ struct SimConfig {
   int frames_per_step = 15;                          // frames held at each position
   std::array<double, 3> tilt_deg = {0.0, 0.0, 0.0};  // marker rotation about x, y, z
   unsigned seed = 1;                                 // noise generator seed
+  // path "pivot": the divot the tip is held in, case frame (mm), and the cone the
+  // handpiece's axis swings around, half-angle in degrees.
+  std::array<double, 3> pivot_mm = {40.0, -60.0, 0.0};
+  double swing_deg = 20.0;
+  // path "drilling": the hole drilled against the plan. The actual entry is the planned
+  // entry plus entry_offset_mm (case frame); the actual axis is the planned one tilted by
+  // drill_tilt_deg about the case frame's y axis (x when the plan runs along y); the
+  // tip goes drill_depth_mm deep along it (0: the plan's depth), passing through
+  // drill_waypoint_mm (case frame; [] = straight) on the way down.
+  std::array<double, 3> entry_offset_mm = {1.0, 0.0, 0.0};
+  double drill_tilt_deg = 5.0;
+  double drill_depth_mm = 0.0;
+  std::vector<double> drill_waypoint_mm;  // empty or [x, y, z]
 
   bool operator==(const SimConfig&) const = default;
 };
@@ -176,6 +192,22 @@ struct RecalibrationConfig {
   bool operator==(const RecalibrationConfig&) const = default;
 };
 
+// [tool] — the tracked handpiece: its tool file (markers and nominal geometry) and its
+// pivot calibration. Without a tool file, only the jaw is tracked.
+struct ToolConfig {
+  std::filesystem::path file;  // "" = no tool; relative to the config file
+  // Where `ostd calibrate tool` stores the tip, with its history beside it; "" = beside
+  // the tool file, named <tool file's stem>-calibration.toml.
+  std::filesystem::path calibration;
+  // A pivot fit with a larger RMS residual is refused, mm.
+  double max_rms_mm = 1.0;
+  // A pivot whose rotations span less than this about two axes is refused: the tip is
+  // then not determined along the axis the handpiece was not swung about, degrees.
+  double min_rotation_deg = 15.0;
+
+  bool operator==(const ToolConfig&) const = default;
+};
+
 struct Config {
   std::filesystem::path file;  // the file this was read from (for messages)
   CameraConfig camera;
@@ -189,6 +221,7 @@ struct Config {
   ButtonsConfig buttons;
   BrightnessConfig brightness;
   RecalibrationConfig recalibration;
+  ToolConfig tool;
   // [calibration] file and [case] file; relative paths in the TOML resolve against the
   // config file's folder, and are stored here already resolved.
   std::filesystem::path calibration_file = "calibration/paper-device.yaml";

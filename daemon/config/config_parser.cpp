@@ -17,7 +17,8 @@ namespace {
 constexpr auto kPixelFormats = std::to_array<std::string_view>(
     {"YUYV", "UYVY", "GREY", "NV12", "YU12", "MJPEG", "RGB888", "BGR888"});
 constexpr auto kDisplayBackends = std::to_array<std::string_view>({"offscreen", "drm"});
-constexpr auto kSimPaths = std::to_array<std::string_view>({"xy-table", "static"});
+constexpr auto kSimPaths =
+    std::to_array<std::string_view>({"xy-table", "static", "pivot", "drilling"});
 
 // OpenCV's predefined ArUco dictionaries and how many markers each holds, copied here so
 // that the configuration can be checked without linking OpenCV (test_config checks this
@@ -199,6 +200,36 @@ void read_display(Checker& c, TableReader t, DisplayConfig& display) {
   t.finish();
 }
 
+// The keys of the tool's scripted paths, "pivot" and "drilling".
+void read_sim_tool(Checker& c, TableReader& t, SimConfig& sim) {
+  const Bounds mm = from_to(-1000, 1000);
+  t.field("pivot_mm", [&](const toml::node& n, const std::string& key) {
+    set(sim.pivot_mm, c.numbers<3>(n, key, {mm, mm, mm}, {"x", "y", "z"}));
+  });
+  t.field("swing_deg", [&](const toml::node& n, const std::string& key) {
+    set(sim.swing_deg, c.number(n, key, above_to(0, 60)));
+  });
+  t.field("entry_offset_mm", [&](const toml::node& n, const std::string& key) {
+    const Bounds near = from_to(-50, 50);
+    set(sim.entry_offset_mm, c.numbers<3>(n, key, {near, near, near}, {"x", "y", "z"}));
+  });
+  t.field("drill_tilt_deg", [&](const toml::node& n, const std::string& key) {
+    set(sim.drill_tilt_deg, c.number(n, key, between(-45, 45)));
+  });
+  t.field("drill_depth_mm", [&](const toml::node& n, const std::string& key) {
+    set(sim.drill_depth_mm, c.number(n, key, from_to(0, 100), "0 = the plan's depth"));
+  });
+  t.field("drill_waypoint_mm", [&](const toml::node& n, const std::string& key) {
+    const toml::array* array = n.as_array();
+    if (array != nullptr && array->empty()) {
+      sim.drill_waypoint_mm.clear();
+      return;
+    }
+    if (const auto p = c.numbers<3>(n, key, {mm, mm, mm}, {"x", "y", "z"}))
+      sim.drill_waypoint_mm.assign(p->begin(), p->end());
+  });
+}
+
 void read_sim(Checker& c, TableReader t, SimConfig& sim) {
   t.field("intrinsics", [&](const toml::node& n, const std::string& key) {
     set(sim.intrinsics, c.numbers<5>(n, key, {above(0), any(), any(), above(0), any()},
@@ -242,6 +273,7 @@ void read_sim(Checker& c, TableReader t, SimConfig& sim) {
   t.field("seed", [&](const toml::node& n, const std::string& key) {
     set(sim.seed, c.integer(n, key, from_to(0, std::numeric_limits<unsigned>::max())));
   });
+  read_sim_tool(c, t, sim);
   t.finish();
 }
 
@@ -430,6 +462,27 @@ void read_recalibration(Checker& c, TableReader t, RecalibrationConfig& r) {
   t.finish();
 }
 
+void read_tool(Checker& c, TableReader t, ToolConfig& tool) {
+  constexpr std::string_view kFile = "a file path (a string; \"\" = no tool)";
+  t.field("file", [&](const toml::node& n, const std::string& key) {
+    if (const auto s = c.string(n, key, kFile); s && !s->empty()) tool.file = resolve(c.file(), *s);
+  });
+  t.field("calibration", [&](const toml::node& n, const std::string& key) {
+    const auto s = c.string(n, key, "a file path (a string; \"\" = beside the tool file)");
+    if (s && !s->empty()) tool.calibration = resolve(c.file(), *s);
+  });
+  t.field("max_rms_mm", [&](const toml::node& n, const std::string& key) {
+    set(tool.max_rms_mm, c.number(n, key, above_to(0, 100)));
+  });
+  t.field("min_rotation_deg", [&](const toml::node& n, const std::string& key) {
+    set(tool.min_rotation_deg, c.number(n, key, above_to(0, 90)));
+  });
+  t.finish();
+  if (!tool.file.empty() && tool.calibration.empty()) {
+    tool.calibration = tool.file.parent_path() / (tool.file.stem().string() + "-calibration.toml");
+  }
+}
+
 void read_drm(Checker& c, TableReader t, DisplayConfig& display) {
   t.field("driver", [&](const toml::node& n, const std::string& key) {
     set(display.drm_driver, c.string(n, key, "a DRM driver name, e.g. \"vc4\" (\"\" = any)"));
@@ -477,6 +530,7 @@ Config read_config(Checker& c, const toml::table& root) {
   read_sim(c, TableReader(c, top.table("sim"), "sim"), config.sim);
   read_run(c, TableReader(c, top.table("run"), "run"), config.run);
   read_devices(c, top, config);
+  read_tool(c, TableReader(c, top.table("tool"), "tool"), config.tool);
   top.finish();
   return config;
 }

@@ -6,5 +6,6 @@ add_library(ostd_model STATIC
   display_projection.cpp
   eye_camera_solver.cpp
   spaam_solver.cpp
+  pivot_solver.cpp
 )
 target_link_libraries(ostd_model PUBLIC Eigen3::Eigen ostd_common)

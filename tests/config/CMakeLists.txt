@@ -5,6 +5,7 @@ add_executable(test_config
   test_config_parser.cpp
   test_case_parser.cpp
   test_device_config.cpp
+  test_tool_parser.cpp
 )
 target_link_libraries(test_config PRIVATE ostd_config ostd_opencv tomlplusplus::tomlplusplus GTest::gtest_main)
 target_compile_definitions(test_config PRIVATE OSTD_SOURCE_DIR="${OSTD_SOURCE_DIR}")

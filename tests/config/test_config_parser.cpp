@@ -246,7 +246,7 @@ TEST(ConfigErrors, UnknownTable) {
   EXPECT_EQ(only_problem("[network]\nport = 1\n"),
             "test.toml:1: network: unknown table; allowed at the top level: calibration, case, "
             "camera, tracking, filter, display, sim, run, drm, recovery, exposure, buttons, "
-            "brightness, recalibration");
+            "brightness, recalibration, tool");
   EXPECT_EQ(only_problem("[camera.extra]\n"),
             "test.toml:1: camera.extra: unknown table; "
             "allowed here: source, width, height, fps, "
@@ -347,8 +347,9 @@ TEST(ConfigErrors, BadEnumListsTheAllowedValues) {
       "(did you mean \"YUYV\"?)");
   EXPECT_EQ(only_problem("[display]\nbackend = \"wayland\"\n"),
             "test.toml:2: display.backend: expected one of offscreen, drm, got \"wayland\"");
-  EXPECT_EQ(only_problem("[sim]\npath = \"circle\"\n"),
-            "test.toml:2: sim.path: expected one of xy-table, static, got \"circle\"");
+  EXPECT_EQ(
+      only_problem("[sim]\npath = \"circle\"\n"),
+      "test.toml:2: sim.path: expected one of xy-table, static, pivot, drilling, got \"circle\"");
 }
 
 TEST(ConfigErrors, UnknownDictionarySuggestsTheOpenCvName) {
@@ -469,21 +470,22 @@ path = "circle"
   const Parsed<Config> parsed = parse_config_file(file);
   EXPECT_FALSE(parsed.value.has_value());
   const std::string f = file.string();
-  EXPECT_EQ(messages(parsed.problems),
-            (std::vector<std::string>{
-                f + ":1: case: expected a file path (a non-empty string), got 7",
-                f + ":3: camera.width: expected an integer from 16 to 8192, got \"640\" "
-                    "(a string; write the number without quotes)",
-                f + ":4: camera.fps: expected a number greater than 0 and at most 240, got 500",
-                f + ":6: tracking.marker_ids[1]: marker id 1 is listed twice (also "
-                    "tracking.marker_ids[0]); each marker is one id",
-                f + ":7: tracking.dictionary: expected an OpenCV dictionary name: "
-                    "DICT_{4X4,5X5,6X6,7X7}_{50,100,250,1000}, DICT_ARUCO_ORIGINAL or "
-                    "DICT_APRILTAG_{16h5,25h9,36h10,36h11}, got \"DICT_9X9_50\" "
-                    "(did you mean \"DICT_4X4_50\"?)",
-                f + ":9: display.brightnes: unknown key; did you mean display.brightness?",
-                f + ":11: sim.path: expected one of xy-table, static, got \"circle\"",
-            }));
+  EXPECT_EQ(
+      messages(parsed.problems),
+      (std::vector<std::string>{
+          f + ":1: case: expected a file path (a non-empty string), got 7",
+          f + ":3: camera.width: expected an integer from 16 to 8192, got \"640\" "
+              "(a string; write the number without quotes)",
+          f + ":4: camera.fps: expected a number greater than 0 and at most 240, got 500",
+          f + ":6: tracking.marker_ids[1]: marker id 1 is listed twice (also "
+              "tracking.marker_ids[0]); each marker is one id",
+          f + ":7: tracking.dictionary: expected an OpenCV dictionary name: "
+              "DICT_{4X4,5X5,6X6,7X7}_{50,100,250,1000}, DICT_ARUCO_ORIGINAL or "
+              "DICT_APRILTAG_{16h5,25h9,36h10,36h11}, got \"DICT_9X9_50\" "
+              "(did you mean \"DICT_4X4_50\"?)",
+          f + ":9: display.brightnes: unknown key; did you mean display.brightness?",
+          f + ":11: sim.path: expected one of xy-table, static, pivot, drilling, got \"circle\"",
+      }));
 }
 
 // ---- input hardening: what a pushed file can be besides a config ---------------------
@@ -529,7 +531,7 @@ TEST(ConfigHardening, AKeyOfTooManyDottedPartsIsRefusedAtItsLine) {
       only_problem(thirty_two + " = 1\n"),
       "test.toml:1: a: unknown table; allowed at the top level: calibration, case, "
       "camera, tracking, filter, display, sim, run, drm, recovery, exposure, buttons, brightness, "
-      "recalibration");
+      "recalibration, tool");
 }
 
 TEST(ConfigHardening, DotsInValuesStringsAndCommentsAreNotKeyParts) {
@@ -544,7 +546,7 @@ TEST(ConfigHardening, DotsInValuesStringsAndCommentsAreNotKeyParts) {
   EXPECT_EQ(only_problem("x = \"\"\"\n[" + many_dots + "]\n\"\"\"\n"),
             "test.toml:1: x: unknown key; allowed at the top level: calibration, case, camera, "
             "tracking, filter, display, sim, run, drm, recovery, exposure, buttons, brightness, "
-            "recalibration");
+            "recalibration, tool");
   EXPECT_EQ(only_problem("x = " + floats + "\n").rfind("test.toml:1: x: unknown key", 0), 0u);
 }
 

@@ -19,3 +19,8 @@ gtest_discover_tests(test_eye_camera_solver TEST_PREFIX "model.")
 add_executable(test_spaam_solver test_spaam_solver.cpp)
 target_link_libraries(test_spaam_solver PRIVATE ostd_model GTest::gmock GTest::gtest_main)
 gtest_discover_tests(test_spaam_solver TEST_PREFIX "model.")
+
+# The pivot calibration of the handpiece on poses made with Eigen alone.
+add_executable(test_pivot_solver test_pivot_solver.cpp)
+target_link_libraries(test_pivot_solver PRIVATE ostd_model GTest::gmock GTest::gtest_main)
+gtest_discover_tests(test_pivot_solver TEST_PREFIX "model.")
