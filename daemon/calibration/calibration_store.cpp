@@ -28,8 +28,6 @@ namespace {
 // rollback right after a commit, or a test, writes several entries in one second.
 constexpr std::size_t kStampLength = 23;
 constexpr std::size_t kMaxMethodInName = 64;
-constexpr const char* kSuffix = ".yaml";
-constexpr std::size_t kSuffixLength = 5;
 
 bool is_digit(char c) {
   return c >= '0' && c <= '9';
@@ -40,17 +38,19 @@ bool is_name_char(char c) {
          c == '-';
 }
 
-// Whether `name` is `<stamp>-<method>.yaml` as add_to_history writes it.
-bool is_history_name(const std::string& name) {
-  if (name.size() <= kStampLength + 1 + kSuffixLength) return false;
+// Whether `name` is `<stamp>-<method><suffix>` (suffix ".yaml" for calibrations) as
+// add_to_history writes it.
+bool is_history_name(const std::string& name, const std::string& suffix) {
+  const std::size_t suffix_length = suffix.size();
+  if (name.size() <= kStampLength + 1 + suffix_length) return false;
   for (std::size_t i = 0; i < kStampLength; ++i) {
     const char c = name[i];
     const bool ok = i == 8 ? c == 'T' : i == 15 ? c == '.' : i == 22 ? c == 'Z' : is_digit(c);
     if (!ok) return false;
   }
   if (name[kStampLength] != '-') return false;
-  if (name.compare(name.size() - kSuffixLength, kSuffixLength, kSuffix) != 0) return false;
-  return std::all_of(name.begin() + kStampLength + 1, name.end() - kSuffixLength, is_name_char);
+  if (name.compare(name.size() - suffix_length, suffix_length, suffix) != 0) return false;
+  return std::all_of(name.begin() + kStampLength + 1, name.end() - suffix_length, is_name_char);
 }
 
 int64_t stamp_to_us(const std::string& name) {
@@ -88,19 +88,19 @@ std::string name_part(const std::string& method) {
   return out;
 }
 
-std::string id_of(const fs::path& file) {
+std::string id_of(const fs::path& file, const std::string& suffix) {
   const std::string name = file.filename().string();
-  return name.substr(0, name.size() - kSuffixLength);
+  return name.substr(0, name.size() - suffix.size());
 }
 
 // The well-named history files, oldest first (names sort by time).
-std::vector<std::string> history_names(const fs::path& dir) {
+std::vector<std::string> history_names(const fs::path& dir, const std::string& suffix) {
   std::vector<std::string> names;
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) return names;
   for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
     const std::string name = it->path().filename().string();
-    if (is_history_name(name)) names.push_back(name);
+    if (is_history_name(name, suffix)) names.push_back(name);
   }
   if (ec) throw Error(dir.string() + ": cannot list the calibration history: " + ec.message());
   std::sort(names.begin(), names.end());
@@ -156,8 +156,10 @@ class CalibrationStore::Lock {
   bool held_ = false;
 };
 
-CalibrationStore::CalibrationStore(fs::path current_file, std::size_t keep)
-    : current_file_(std::move(current_file)), keep_(std::max<std::size_t>(keep, 1)) {}
+CalibrationStore::CalibrationStore(fs::path current_file, std::size_t keep, std::string suffix)
+    : current_file_(std::move(current_file)),
+      keep_(std::max<std::size_t>(keep, 1)),
+      suffix_(std::move(suffix)) {}
 
 fs::path CalibrationStore::history_dir() const {
   const fs::path dir = current_file_.parent_path();
@@ -181,14 +183,14 @@ StoreListing CalibrationStore::list() const {
       const std::string name = file.filename().string();
       // Hidden files are the store's own: its lock and the temporary files of writes.
       if (name.empty() || name[0] == '.') continue;
-      if (!is_history_name(name)) {
+      if (!is_history_name(name, suffix_)) {
         listing.skipped.push_back(
             {file, file.string() +
                        ": not a history entry (expected a name <UTC timestamp>-<method>.yaml)"});
         continue;
       }
       try {
-        StoreEntry entry{id_of(file), file, load_calibration_record(file), false};
+        StoreEntry entry{id_of(file, suffix_), file, load_calibration_record(file), false};
         entry.current = listing.current && same_record(entry.record, *listing.current);
         listing.history.push_back(std::move(entry));
       } catch (const Error& e) {
@@ -237,7 +239,7 @@ StoreEntry CalibrationStore::resolve(const std::string& which, const StoreListin
   }
   if (matches.size() == 1) return *matches.front();
   for (const SkippedEntry& s : listing.skipped) {
-    if (id_of(s.file) == which || s.file.filename() == which) {
+    if (id_of(s.file, suffix_) == which || s.file.filename() == which) {
       throw Error(s.message + "; it cannot be used");
     }
   }
@@ -253,14 +255,14 @@ StoreEntry CalibrationStore::resolve(const std::string& which, const StoreListin
 
 std::string CalibrationStore::add_to_history(const std::string& text, const std::string& method) {
   const fs::path dir = history_dir();
-  const std::vector<std::string> names = history_names(dir);
+  const std::vector<std::string> names = history_names(dir, suffix_);
   // Names must sort in the order of writing, or pruning would delete the newest. A box
   // without a battery-backed clock can boot with a time earlier than its last entry, so
   // the stamp never goes back: it is just after the newest one if the clock is behind it.
   int64_t us = utc_now_us();
   if (!names.empty()) us = std::max(us, stamp_to_us(names.back()) + 1);
   std::string id = us_to_stamp(us) + "-" + name_part(method);
-  write_file_atomically(dir / (id + kSuffix), text);
+  write_file_atomically(dir / (id + suffix_), text);
   return id;
 }
 
@@ -303,7 +305,7 @@ void CalibrationStore::prune_history() const {
   const fs::path dir = history_dir();
   std::vector<std::string> names;
   try {
-    names = history_names(dir);
+    names = history_names(dir, suffix_);
   } catch (const Error&) {
     return;
   }
@@ -329,6 +331,14 @@ StoreEntry CalibrationStore::commit(const CalibrationRecord& record) {
   // Formatting checks every rule: a refused calibration is thrown here, before any write.
   const std::string text = format_calibration_record(where, r);
 
+  const std::string id =
+      write_checked(text, r.method, [this] { save_current_if_not_in_history(list()); });
+  return {id, history_dir() / (id + suffix_), parse_calibration_record(where, text), true};
+}
+
+std::string CalibrationStore::write_checked(const std::string& text, const std::string& method,
+                                            const std::function<void()>& save_current) {
+  const std::string where = current_file_.string();
   const fs::path folder = current_file_.parent_path().empty() ? "." : current_file_.parent_path();
   std::error_code ec;
   if (!fs::is_directory(folder, ec)) {
@@ -341,11 +351,48 @@ StoreEntry CalibrationStore::commit(const CalibrationRecord& record) {
 
   const Lock lock(history_dir());
   remove_leftover_temporary_files();
-  save_current_if_not_in_history(list());
-  const std::string id = add_to_history(text, r.method);
+  save_current();
+  const std::string id = add_to_history(text, method);
   write_file_atomically(current_file_, text);
   prune_history();
-  return {id, history_dir() / (id + kSuffix), parse_calibration_record(where, text), true};
+  return id;
+}
+
+fs::path CalibrationStore::commit_text(
+    const std::string& text, const std::string& method,
+    const std::function<std::string(const std::string&)>& method_of) {
+  const std::string id = write_checked(text, method, [&] {
+    // The current file's bytes, when it is readable and of this kind and no history entry
+    // holds them, go to history first: they may be rolled back to by hand.
+    std::string current;
+    try {
+      current = read_calibration_text(current_file_);
+    } catch (const Error&) {
+      return;  // none yet, or unreadable: nothing to keep
+    }
+    std::string current_method;
+    try {
+      current_method = method_of(current);
+    } catch (const Error&) {
+      return;  // not a file of this kind
+    }
+    for (const std::string& name : history_names(history_dir(), suffix_)) {
+      try {
+        if (read_calibration_text(history_dir() / name) == current) return;
+      } catch (const Error&) {
+      }
+    }
+    add_to_history(current, current_method);
+  });
+  return history_dir() / (id + suffix_);
+}
+
+std::vector<fs::path> CalibrationStore::history_files() const {
+  std::vector<fs::path> files;
+  for (const std::string& name : history_names(history_dir(), suffix_))
+    files.push_back(history_dir() / name);
+  std::reverse(files.begin(), files.end());
+  return files;
 }
 
 ShownCalibration CalibrationStore::show(const std::string& which) const {
@@ -380,7 +427,7 @@ RollbackResult CalibrationStore::rollback(const std::string& which) {
   const std::string id = add_to_history(text, record.method);
   write_file_atomically(current_file_, text);
   prune_history();
-  return {target.id, {id, history_dir() / (id + kSuffix), record, true}};
+  return {target.id, {id, history_dir() / (id + suffix_), record, true}};
 }
 
 StoreEntry commit_calibration(const std::filesystem::path& file,

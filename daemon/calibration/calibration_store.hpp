@@ -10,6 +10,7 @@
 // writer killed at any point leaves the current file either as it was or as the new one.
 #include <cstddef>
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -58,8 +59,11 @@ class CalibrationStore {
   static constexpr std::size_t kDefaultKeep = 10;
 
   // `current_file` is the configured calibration file; its folder must exist. `keep`
-  // (at least 1) is how many history files commit and rollback leave.
-  explicit CalibrationStore(std::filesystem::path current_file, std::size_t keep = kDefaultKeep);
+  // (at least 1) is how many history files commit and rollback leave. `suffix` ends the
+  // history files' names: ".yaml" for device calibrations; another kind of file kept
+  // this way (the tool's pivot calibration, ".toml") uses commit_text and history_files.
+  explicit CalibrationStore(std::filesystem::path current_file, std::size_t keep = kDefaultKeep,
+                            std::string suffix = ".yaml");
 
   const std::filesystem::path& current_file() const { return current_file_; }
   std::filesystem::path history_dir() const;
@@ -71,6 +75,18 @@ class CalibrationStore {
   // shipped one, or one pushed by hand) is first saved to history, so that commit never
   // throws away a calibration that was in use. Returns the new history entry.
   StoreEntry commit(const CalibrationRecord& record);
+
+  // The store's writing for a file of another kind than a device calibration: `text`,
+  // already checked by the caller, becomes a history entry named after `method` and then
+  // the current file, exactly as commit() writes (lock, write-then-rename, pruning). A
+  // current file not in history yet is saved there first when `method_of` reads it (it
+  // returns its method, or throws ostd::Error for a file that is not of this kind).
+  // Returns the new history file.
+  std::filesystem::path commit_text(
+      const std::string& text, const std::string& method,
+      const std::function<std::string(const std::string&)>& method_of);
+  // The history files, newest first (of any kind: by name only).
+  std::vector<std::filesystem::path> history_files() const;
 
   // Everything in the store; unreadable history files are reported in `skipped`, never
   // thrown. Throws ostd::Error only when the history folder exists but cannot be listed.
@@ -101,6 +117,10 @@ class CalibrationStore {
   // the one id beginning with `which`. "current" is allowed only when `allow_current`.
   StoreEntry resolve(const std::string& which, const StoreListing& listing,
                      bool allow_current) const;
+  // Under the lock: leftovers removed, save_current(), `text` into history and made the
+  // current file, history pruned. Returns the new entry's id.
+  std::string write_checked(const std::string& text, const std::string& method,
+                            const std::function<void()>& save_current);
   // Writes `text` as a new history entry named after `method`; returns its id.
   std::string add_to_history(const std::string& text, const std::string& method);
   // A readable current file that matches no history entry is copied into history before
@@ -111,6 +131,7 @@ class CalibrationStore {
 
   std::filesystem::path current_file_;
   std::size_t keep_;
+  std::string suffix_;
 };
 
 // How a calibration command saves its result: through the store of `file`'s folder, so

@@ -11,6 +11,7 @@ add_library(ostd_capture STATIC
   video_source.cpp
   sim_scene.cpp
   sim_source.cpp
+  sim_tool.cpp
 )
 # libcamera 0.3 (bookworm-backports) for CSI cameras behind an ISP (libcamera:). Private:
 # only the libcamera_*.hpp headers speak its types, and what includes them (the tests)

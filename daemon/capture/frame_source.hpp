@@ -54,6 +54,8 @@ struct Frame {
   // sim: only — the marker→camera transform the frame was rendered with (millimetres);
   // with a marker layout (see open_source), the case frame→camera transform T_cam_case.
   std::optional<Eigen::Matrix4d> T_cam_marker_truth;
+  // sim: with a tool on the paths that move it — the tool frame→camera transform.
+  std::optional<Eigen::Matrix4d> T_cam_tool_truth;
   // Set when there is no picture (gray is empty): the camera is down, and why.
   std::optional<CameraDown> down{};
 };
@@ -83,9 +85,12 @@ class FrameSource {
 // and `layout` are used by sim: only; a non-empty `layout` (the case's markers) makes it
 // render those markers in the case frame instead of [tracking]'s one marker. Throws
 // ostd::Error naming the URI on failure.
+struct SimTool;
+// `tool`, sim: only: the tool the simulated camera renders too (sim_tool.hpp).
 std::unique_ptr<FrameSource> open_source(const std::string& uri, const config::CameraConfig& cam,
                                          const config::SimConfig& sim,
                                          const config::TrackingConfig& tracking,
-                                         const std::vector<config::LayoutMarker>& layout = {});
+                                         const std::vector<config::LayoutMarker>& layout = {},
+                                         const SimTool* tool = nullptr);
 
 }  // namespace ostd::capture

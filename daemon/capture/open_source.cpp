@@ -41,7 +41,8 @@ std::unique_ptr<FrameSource> open_libcamera(const std::string& uri, const config
 std::unique_ptr<FrameSource> open_source(const std::string& uri, const config::CameraConfig& cam,
                                          const config::SimConfig& sim,
                                          const config::TrackingConfig& tracking,
-                                         const std::vector<config::LayoutMarker>& layout) {
+                                         const std::vector<config::LayoutMarker>& layout,
+                                         const SimTool* tool) {
   const size_t colon = uri.find(':');
   if (colon == std::string::npos) bad_uri(uri, "no scheme");
   const std::string scheme = uri.substr(0, colon);
@@ -61,7 +62,7 @@ std::unique_ptr<FrameSource> open_source(const std::string& uri, const config::C
     // Everything about the simulation is in [sim]; text after the colon would be ignored
     // silently, so it is refused instead.
     if (!rest.empty()) bad_uri(uri, "sim: takes no argument (configure it in [sim])");
-    return std::make_unique<SimSource>(cam, sim, tracking, layout);
+    return std::make_unique<SimSource>(cam, sim, tracking, layout, tool);
   }
   bad_uri(uri, "unknown scheme \"" + scheme + "\"");
 }
@@ -70,7 +71,7 @@ std::unique_ptr<FrameSource> open_recovering_source(
     const std::string& uri, const config::CameraConfig& cam, const config::SimConfig& sim,
     const config::TrackingConfig& tracking, const std::vector<config::LayoutMarker>& layout,
     const ReconnectOptions& options, std::ostream& log,
-    const std::function<void(FrameSource&)>& on_open) {
+    const std::function<void(FrameSource&)>& on_open, const SimTool* tool) {
   // Only a device can come back; a recorded or simulated source that fails is an input
   // error, reported at once.
   if (uri.starts_with("libcamera:")) {
@@ -80,7 +81,7 @@ std::unique_ptr<FrameSource> open_recovering_source(
         uri, [=] { return open_libcamera(uri, cam, libcamera); }, options, log, on_open);
   }
   if (!uri.starts_with("v4l2:")) {
-    std::unique_ptr<FrameSource> source = open_source(uri, cam, sim, tracking, layout);
+    std::unique_ptr<FrameSource> source = open_source(uri, cam, sim, tracking, layout, tool);
     if (on_open) on_open(*source);
     return source;
   }

@@ -83,6 +83,6 @@ std::unique_ptr<FrameSource> open_recovering_source(
     const std::string& uri, const config::CameraConfig& cam, const config::SimConfig& sim,
     const config::TrackingConfig& tracking, const std::vector<config::LayoutMarker>& layout,
     const ReconnectOptions& options, std::ostream& log,
-    const std::function<void(FrameSource&)>& on_open = {});
+    const std::function<void(FrameSource&)>& on_open = {}, const SimTool* tool = nullptr);
 
 }  // namespace ostd::capture

@@ -216,7 +216,7 @@ int quarter_turns(const config::LayoutMarker& m, size_t index) {
 
 SimScene::SimScene(int width, int height, const config::SimConfig& sim,
                    const config::TrackingConfig& tracking,
-                   const std::vector<config::LayoutMarker>& layout)
+                   const std::vector<config::LayoutMarker>& layout, Backing backing)
     : width_(width), height_(height), camera_(SimCamera::from(sim)), exposure_(sim.exposure) {
   if (width <= 0 || height <= 0) {
     throw Error("sim: image size " + std::to_string(width) + "x" + std::to_string(height) +
@@ -280,9 +280,12 @@ SimScene::SimScene(int width, int height, const config::SimConfig& sim,
     sq.x1 = sq.cx + white_half;
     sq.y0 = sq.cy - white_half;
     sq.y1 = sq.cy + white_half;
-    // Each marker's own plate; the scene's plate is their bounding box.
-    const double px0 = sq.cx - kPlateHalfX * m.size_mm, px1 = sq.cx + kPlateHalfX * m.size_mm;
-    const double py0 = sq.cy - kPlateHalfY * m.size_mm, py1 = sq.cy + kPlateHalfY * m.size_mm;
+    // Each marker's own plate (or card); the scene's plate is their bounding box.
+    const bool card = backing == Backing::kCard;
+    const double hx = card ? white_half + sq.cell : kPlateHalfX * m.size_mm;
+    const double hy = card ? white_half + sq.cell : kPlateHalfY * m.size_mm;
+    const double px0 = sq.cx - hx, px1 = sq.cx + hx;
+    const double py0 = sq.cy - hy, py1 = sq.cy + hy;
     plate_x0 = i == 0 ? px0 : std::min(plate_x0, px0);
     plate_x1 = i == 0 ? px1 : std::max(plate_x1, px1);
     plate_y0 = i == 0 ? py0 : std::min(plate_y0, py0);
@@ -507,29 +510,84 @@ void SimScene::render(const Eigen::Matrix4d& T_cam_plane, cv::Mat& out) {
     out.setTo(label_value_[invalid_label_]);
     return;
   }
-  const Eigen::Matrix3d G = H.inverse();
+  render_pixels(H.inverse(), out, false, 0, 0, width_, height_);
+}
 
+void SimScene::render_over(const Eigen::Matrix4d& T_cam_plane, cv::Mat& out) {
+  supersampled_ = 0;
+  Eigen::Matrix3d H;
+  H.col(0) = T_cam_plane.block<3, 1>(0, 0);
+  H.col(1) = T_cam_plane.block<3, 1>(0, 1);
+  H.col(2) = T_cam_plane.block<3, 1>(0, 3);
+  if (!(std::abs(H.determinant()) > 1e-9)) return;  // edge-on: nothing of it is seen
+  // The plate's corners as the camera sees them bound the pixels to look at; a few pixels
+  // more hold what the lens's distortion bows its edges out by. A plate reaching behind
+  // the camera may cover anything.
+  int u0 = 0, v0 = 0, u1 = width_, v1 = height_;
+  bool bounded = true;
+  double lo_u = 1e300, lo_v = 1e300, hi_u = -1e300, hi_v = -1e300;
+  for (const double x : {plate_cx_ - plate_hx_, plate_cx_ + plate_hx_}) {
+    for (const double y : {plate_cy_ - plate_hy_, plate_cy_ + plate_hy_}) {
+      const Eigen::Vector3d p = H * Eigen::Vector3d(x, y, 1);
+      if (!(p.z() > 1e-6)) {
+        bounded = false;
+        continue;
+      }
+      const Eigen::Vector2d px = camera_.project(p);
+      lo_u = std::min(lo_u, px.x());
+      hi_u = std::max(hi_u, px.x());
+      lo_v = std::min(lo_v, px.y());
+      hi_v = std::max(hi_v, px.y());
+    }
+  }
+  if (bounded) {
+    constexpr double kMarginPx = 4;
+    if (hi_u < -kMarginPx || hi_v < -kMarginPx || lo_u > width_ + kMarginPx ||
+        lo_v > height_ + kMarginPx) {
+      return;  // wholly out of view
+    }
+    u0 = std::clamp(static_cast<int>(std::floor(lo_u - kMarginPx)), 0, width_);
+    v0 = std::clamp(static_cast<int>(std::floor(lo_v - kMarginPx)), 0, height_);
+    u1 = std::clamp(static_cast<int>(std::ceil(hi_u + kMarginPx)) + 1, 0, width_);
+    v1 = std::clamp(static_cast<int>(std::ceil(hi_v + kMarginPx)) + 1, 0, height_);
+  }
+  render_pixels(H.inverse(), out, true, u0, v0, u1, v1);
+}
+
+void SimScene::render_pixels(const Eigen::Matrix3d& G, cv::Mat& out, bool over, int u0, int v0,
+                             int u1, int v1) {
   const int cw = width_ + 1;
-  for (size_t k = 0; k < corner_rays_.size(); ++k) {
-    corner_labels_[k] =
-        ray_ok_[k] ? label(G, corner_rays_[k].x(), corner_rays_[k].y()) : invalid_label_;
+  if (!over) {
+    for (size_t k = 0; k < corner_rays_.size(); ++k) {
+      corner_labels_[k] =
+          ray_ok_[k] ? label(G, corner_rays_[k].x(), corner_rays_[k].y()) : invalid_label_;
+    }
+  } else {
+    for (int v = v0; v <= v1; ++v) {
+      for (int u = u0; u <= u1; ++u) {
+        const size_t k = static_cast<size_t>(v) * cw + u;
+        corner_labels_[k] =
+            ray_ok_[k] ? label(G, corner_rays_[k].x(), corner_rays_[k].y()) : invalid_label_;
+      }
+    }
   }
 
   const double inv_n2 = 1.0 / static_cast<double>(subsamples_.size());
   const bool distorted = camera_.distorted();
   const DistortionStep newton(camera_);
-  for (int v = 0; v < height_; ++v) {
+  for (int v = v0; v < v1; ++v) {
     float* row = out.ptr<float>(v);
     const int32_t* top = &corner_labels_[static_cast<size_t>(v) * cw];
     const int32_t* bottom = top + cw;
-    for (int u = 0; u < width_; ++u) {
+    for (int u = u0; u < u1; ++u) {
       const int32_t a = top[u];
       if ((a == top[u + 1] && a == bottom[u] && a == bottom[u + 1]) ||
           one_grey(a, top[u + 1], bottom[u], bottom[u + 1])) {
-        row[u] = label_value_[a];
+        if (!over || !is_background(a)) row[u] = label_value_[a];
         continue;
       }
       ++supersampled_;
+      const float below = row[u];
       const size_t k00 = static_cast<size_t>(v) * cw + u, k01 = k00 + cw;
       const bool corners_ok = ray_ok_[k00] && ray_ok_[k00 + 1] && ray_ok_[k01] && ray_ok_[k01 + 1];
       const Eigen::Vector2d& c00 = corner_rays_[k00];
@@ -549,14 +607,15 @@ void SimScene::render(const Eigen::Matrix4d& T_cam_plane, cv::Mat& out) {
           } else {
             Eigen::Vector2d ray;
             if (!camera_.undistort(xd, xd, ray)) {
-              sum += label_value_[invalid_label_];
+              sum += over ? below : label_value_[invalid_label_];
               continue;
             }
             x = ray.x();
             y = ray.y();
           }
         }
-        sum += label_value_[label(G, x, y)];
+        const int32_t l = label(G, x, y);
+        sum += over && is_background(l) ? below : label_value_[l];
       }
       row[u] = static_cast<float>(sum * inv_n2);
     }

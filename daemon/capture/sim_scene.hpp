@@ -43,6 +43,11 @@ struct SimCamera {
 
 class SimScene {
  public:
+  // What the markers are printed on: the jaw model's plate, which reaches well beyond
+  // them, or a card just larger than their quiet zones (one cell more on every side), as
+  // on the handpiece.
+  enum class Backing { kPlate, kCard };
+
   // Sub-samples on a pixel that straddles a region boundary: a Fibonacci lattice of
   // kSubsamples points with generator kLatticeStep (consecutive Fibonacci numbers).
   static constexpr int kSubsamples = 89;
@@ -60,7 +65,7 @@ class SimScene {
   // message names the marker by index and id).
   SimScene(int width, int height, const config::SimConfig& sim,
            const config::TrackingConfig& tracking,
-           const std::vector<config::LayoutMarker>& layout = {});
+           const std::vector<config::LayoutMarker>& layout = {}, Backing backing = Backing::kPlate);
 
   // Renders the radiance seen with the scene plane at T_cam_plane (mm) into `out`: the
   // marker's pose T_cam_marker without a layout, the case frame's T_cam_case with one
@@ -78,6 +83,13 @@ class SimScene {
   // has no rows of points along near-axis directions, so slightly slanted edges come out as well
   // (~0.01 px).
   void render(const Eigen::Matrix4d& T_cam_plane, cv::Mat& out);
+  // Renders the scene plane at T_cam_plane over what `out` (CV_32FC1, width × height)
+  // already holds, its background transparent: the scene in front of another (the tool
+  // before the jaw). A pixel the plane covers wholly takes its value exactly as render()
+  // gives it; one on the plane's outline mixes the plane's samples with the pixel's value
+  // below, weighted by how many of the samples fall on the plane. Only the pixels within
+  // a few of the plate's outline as projected are looked at.
+  void render_over(const Eigen::Matrix4d& T_cam_plane, cv::Mat& out);
 
   int width() const { return width_; }
   int height() const { return height_; }
@@ -116,6 +128,11 @@ class SimScene {
   // the grid is all plate, or pieces of one ring whose block leaves out its middle: the
   // pixel then lies in that rectangle, of one grey, and needs no supersampling.
   bool one_grey(int32_t a, int32_t b, int32_t c, int32_t d) const;
+  // render() and render_over(): `over` leaves the background's pixels (and samples) as
+  // `out` holds them, within the pixels [u0, u1) × [v0, v1).
+  void render_pixels(const Eigen::Matrix3d& G, cv::Mat& out, bool over, int u0, int v0, int u1,
+                     int v1);
+  bool is_background(int32_t label) const { return label < kFirstPlate || label == invalid_label_; }
 
   int width_ = 0, height_ = 0;
   SimCamera camera_;

@@ -62,8 +62,10 @@ namespace {
 
 // Checks the [sim] values the scene does not check itself, before anything is built.
 const config::SimConfig& checked(const config::SimConfig& sim) {
-  if (sim.path != "xy-table" && sim.path != "static") {
-    throw Error("sim: unknown path \"" + sim.path + "\"; expected xy-table or static");
+  if (sim.path != "xy-table" && sim.path != "static" && sim.path != "pivot" &&
+      sim.path != "drilling") {
+    throw Error("sim: unknown path \"" + sim.path +
+                "\"; expected xy-table, static, pivot or drilling");
   }
   if (!(sim.distance_mm > 0)) throw Error("sim: distance_mm must be positive");
   if (sim.steps < 0) throw Error("sim: steps must be 0 or more");
@@ -78,7 +80,7 @@ const config::SimConfig& checked(const config::SimConfig& sim) {
 
 SimSource::SimSource(const config::CameraConfig& cam, const config::SimConfig& sim,
                      const config::TrackingConfig& tracking,
-                     const std::vector<config::LayoutMarker>& layout)
+                     const std::vector<config::LayoutMarker>& layout, const SimTool* tool)
     : sim_(checked(sim)),
       dictionary_(tracking.dictionary),
       marker_id_(tracking.marker_ids.empty() ? 0 : tracking.marker_ids.front()),
@@ -88,6 +90,23 @@ SimSource::SimSource(const config::CameraConfig& cam, const config::SimConfig& s
                                         : std::vector<int>(4 * sim.steps + 1, 0)),
       scene_(cam.width, cam.height, sim, tracking, layout) {
   for (const config::LayoutMarker& m : layout) layout_ids_.push_back(m.id);
+  const bool tool_path = sim.path == "pivot" || sim.path == "drilling";
+  if (tool_path && tool == nullptr) {
+    throw Error("sim: path \"" + sim.path + "\" moves the tool; name a tool file in [tool] file");
+  }
+  if (tool != nullptr) {
+    tool_ = *tool;
+    try {
+      tool_scene_.emplace(cam.width, cam.height, sim, tracking, tool->markers,
+                          SimScene::Backing::kCard);
+    } catch (const Error& e) {
+      throw Error(std::string("the tool: ") + e.what());
+    }
+    if (sim.path == "drilling") {
+      if (!tool->plan) throw Error("sim: path \"drilling\" needs the case's [plan]");
+      (void)drilling_script(sim, *tool->plan);  // throws for a plan it cannot drill
+    }
+  }
   radiance_.create(cam.height, cam.width, CV_32FC1);
   blurred_.create(cam.height, cam.width, CV_32FC1);
   noise_.create(cam.height, cam.width, CV_32FC1);
@@ -106,11 +125,21 @@ std::optional<Eigen::Matrix4d> SimSource::pose_at(uint64_t n) const {
   return sim_marker_pose(sim_, positions_[pos]);
 }
 
+std::optional<Eigen::Matrix4d> SimSource::tool_pose_at(uint64_t n) const {
+  if (!tool_ || (sim_.path != "pivot" && sim_.path != "drilling")) return std::nullopt;
+  const std::optional<Eigen::Matrix4d> T_cam_case = pose_at(n);
+  if (!T_cam_case) return std::nullopt;
+  const uint64_t frames = static_cast<uint64_t>(sim_.frames_per_step) * positions_.size();
+  return *T_cam_case * sim_tool_pose(sim_, *tool_, n, frames);
+}
+
 std::optional<Frame> SimSource::next() {
   const std::optional<Eigen::Matrix4d> pose = pose_at(frames_);
   if (!pose) return std::nullopt;
+  const std::optional<Eigen::Matrix4d> tool_pose = tool_pose_at(frames_);
 
   scene_.render(*pose, radiance_);
+  if (tool_pose) tool_scene_->render_over(*tool_pose, radiance_);
   // The light the exposure lets in, before the sensor's noise; the gain after it.
   const double light = controls_.exposure_us_ / kNominalExposureUs;
   if (light != 1.0) radiance_.convertTo(radiance_, -1, light);
@@ -131,6 +160,7 @@ std::optional<Frame> SimSource::next() {
   f.t_capture_us = monotonic_us();
   f.sequence = frames_++;
   f.T_cam_marker_truth = *pose;
+  f.T_cam_tool_truth = tool_pose;
   return f;
 }
 
@@ -146,6 +176,7 @@ std::string SimSource::describe() const {
     d += ")";
   }
   d += " at " + fmt(sim_.distance_mm) + " mm";
+  if (tool_) d += ", tool of " + std::to_string(tool_->markers.size()) + " marker(s)";
   if (sim_.path == "xy-table") {
     d += ", " + std::to_string(sim_.steps) + " x " + fmt(sim_.step_mm) + " mm steps each side";
   }

@@ -15,6 +15,7 @@
 #include "daemon/capture/camera_controls.hpp"
 #include "daemon/capture/frame_source.hpp"
 #include "daemon/capture/sim_scene.hpp"
+#include "daemon/capture/sim_tool.hpp"
 #include "daemon/config/case.hpp"
 #include "daemon/config/config.hpp"
 
@@ -37,6 +38,10 @@ Eigen::Matrix4d sim_marker_pose(const config::SimConfig& sim, int table_step);
 //            zero position between sweeps is held F frames like every other.
 //  static:   position 0 always; also ends after F·(4S + 1) frames unless camera.loop, so
 //            both paths are finite by default as images: and video: are.
+//  pivot, drilling: the jaw at position 0, the tool along its script (sim_tool.hpp) over
+//            the same F·(4S + 1) frames, and again with camera.loop. The tool is rendered
+//            over the jaw (render_over) and its pose is Frame::T_cam_tool_truth. With the
+//            other paths the tool is out of view.
 //
 // Its camera has an exposure time and a gain (controls()): sim.exposure is the scene's
 // brightness at kNominalExposureUs and gain 1; a longer exposure scales the light before
@@ -48,7 +53,7 @@ class SimSource final : public FrameSource {
   // [tracking]; otherwise those markers, placed in the case frame.
   SimSource(const config::CameraConfig& cam, const config::SimConfig& sim,
             const config::TrackingConfig& tracking,
-            const std::vector<config::LayoutMarker>& layout = {});
+            const std::vector<config::LayoutMarker>& layout = {}, const SimTool* tool = nullptr);
 
   std::optional<Frame> next() override;
   std::string describe() const override;
@@ -59,6 +64,9 @@ class SimSource final : public FrameSource {
   // The pose frame n is (or would be) rendered with, T_cam_marker or with a layout
   // T_cam_case (also Frame::T_cam_marker_truth); std::nullopt past a finite path.
   std::optional<Eigen::Matrix4d> pose_at(uint64_t n) const;
+  // The tool's pose T_cam_tool in frame n (also Frame::T_cam_tool_truth); std::nullopt
+  // without a tool, on the paths that do not move it, or past a finite path.
+  std::optional<Eigen::Matrix4d> tool_pose_at(uint64_t n) const;
   const SimScene& scene() const { return scene_; }
 
  private:
@@ -71,6 +79,8 @@ class SimSource final : public FrameSource {
   std::vector<int> positions_;  // table step per path position
   uint64_t frames_ = 0;         // frames produced so far
   SimScene scene_;
+  std::optional<SimTool> tool_;
+  std::optional<SimScene> tool_scene_;  // the tool's card, rendered over the jaw
   // Exposure 100 µs to 100 ms, gain 1 to 16.
   class Controls final : public CameraControls {
    public:

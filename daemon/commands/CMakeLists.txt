@@ -8,6 +8,7 @@ add_library(ostd_commands
   calibrate_camera_command.cpp
   calibrate_eye_command.cpp
   calibrate_spaam_command.cpp
+  calibrate_tool_command.cpp
   calibration_commands.cpp
   check_config_command.cpp
   push_commands.cpp

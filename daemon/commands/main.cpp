@@ -9,6 +9,7 @@
 #include "daemon/commands/calibrate_camera_command.hpp"
 #include "daemon/commands/calibrate_eye_command.hpp"
 #include "daemon/commands/calibrate_spaam_command.hpp"
+#include "daemon/commands/calibrate_tool_command.hpp"
 #include "daemon/commands/calibration_commands.hpp"
 #include "daemon/commands/commands.hpp"
 #include "daemon/commands/push_commands.hpp"
@@ -73,11 +74,13 @@ int ostd_main(int argc, char** argv) {
   // exit status here.
   int status = -1;
   CLI::App* cmd_calibrate = app.add_subcommand(
-      "calibrate", "Calibrate the camera, the eye←camera geometry, or a human eye (SPAAM)");
+      "calibrate",
+      "Calibrate the camera, the eye←camera geometry, a human eye (SPAAM), or the handpiece");
   cmd_calibrate->require_subcommand(1);
   ostd::commands::add_calibrate_camera_command(*cmd_calibrate, status);
   ostd::commands::add_calibrate_eye_command(*cmd_calibrate, status);
   ostd::commands::add_calibrate_spaam_command(*cmd_calibrate, status);
+  ostd::commands::add_calibrate_tool_command(*cmd_calibrate, status);
   ostd::commands::add_calibration_commands(app, status);
   ostd::commands::add_push_commands(app, status);
 #ifdef OSTD_WITH_BENCH

@@ -76,7 +76,7 @@ struct SimConfig {
   unsigned seed = 1;                                 // noise generator seed
   // path "pivot": the divot the tip is held in, case frame (mm), and the cone the
   // handpiece's axis swings around, half-angle in degrees.
-  std::array<double, 3> pivot_mm = {40.0, -60.0, 0.0};
+  std::array<double, 3> pivot_mm = {40.0, -80.0, 0.0};
   double swing_deg = 20.0;
   // path "drilling": the hole drilled against the plan. The actual entry is the planned
   // entry plus entry_offset_mm (case frame); the actual axis is the planned one tilted by

@@ -153,11 +153,13 @@ bool CalibrationWatcher::changed() {
 
 CalibrationReloader::CalibrationReloader(std::filesystem::path file,
                                          config::TrackingConfig tracking, std::ostream& log,
-                                         std::vector<config::LayoutMarker> layout)
+                                         std::vector<config::LayoutMarker> layout,
+                                         std::vector<config::LayoutMarker> tool)
     : file_(std::move(file)),
       watcher_(file_),
       tracking_(std::move(tracking)),
       layout_(std::move(layout)),
+      tool_(std::move(tool)),
       log_(log) {
   // The daemon starting is when the store's leftovers are cleaned: temporary files of
   // writers killed mid-write, which would otherwise pile up for ever.
@@ -221,7 +223,7 @@ std::optional<CalibrationUpdate> CalibrationReloader::poll(const model::Calibrat
     // MarkerTracker holds the intrinsics it was built with; a new camera model needs a new one.
     try {
       update.tracker = std::make_unique<tracking::MarkerTracker>(
-          tracking_, c.camera, c.distortion, tracking::tracker_options(tracking_), layout_);
+          tracking_, c.camera, c.distortion, tracking::tracker_options(tracking_), layout_, tool_);
     } catch (const Error& e) {
       return refuse(e.what());
     }

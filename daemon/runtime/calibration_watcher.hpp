@@ -81,10 +81,11 @@ struct CalibrationUpdate {
 // needs a restart), so a calibration that differs in them is refused too.
 class CalibrationReloader {
  public:
-  // `tracking` and `layout` build the tracker a new camera model needs (as the daemon's
-  // own tracker was built).
+  // `tracking`, `layout` and `tool` (the tool's markers, when there is a tool) build the
+  // tracker a new camera model needs (as the daemon's own tracker was built).
   CalibrationReloader(std::filesystem::path file, config::TrackingConfig tracking,
-                      std::ostream& log, std::vector<config::LayoutMarker> layout = {});
+                      std::ostream& log, std::vector<config::LayoutMarker> layout = {},
+                      std::vector<config::LayoutMarker> tool = {});
 
   // Once per frame, with the calibration in use. The first call also checks the file
   // once, so that a change made between the daemon's start-up load and the watch being
@@ -100,6 +101,7 @@ class CalibrationReloader {
   CalibrationWatcher watcher_;
   config::TrackingConfig tracking_;
   std::vector<config::LayoutMarker> layout_;
+  std::vector<config::LayoutMarker> tool_;
   std::ostream& log_;
   bool first_ = true;
   bool refused_last_ = false;

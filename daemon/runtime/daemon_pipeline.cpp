@@ -6,22 +6,37 @@
 namespace ostd::runtime {
 
 DaemonPipeline::DaemonPipeline(const Session& session, std::ostream& log)
-    : reloader(session.config.calibration_file, session.config.tracking, log,
-               session.case_description.markers),
+    : sim_tool(session.simulated_tool()),
+      reloader(session.config.calibration_file, session.config.tracking, log,
+               session.case_description.markers, session.tool_markers()),
       devices(session.config, log),
       calibration_store(session.config.calibration_file),
       recalibrator(session.config.recalibration, session.calibration.display_width,
                    session.calibration.display_height, calibration_store, log),
       exposure(session.config.exposure, exposure::marker_cells(session.config.tracking.dictionary),
                log),
-      source(open_daemon_camera(session.config, session.calibration,
-                                session.case_description.markers, log,
-                                [this](capture::FrameSource& s) { exposure.on_open(s); })),
+      source(open_daemon_camera(
+          session.config, session.calibration, session.case_description.markers, log,
+          [this](capture::FrameSource& s) { exposure.on_open(s); },
+          sim_tool ? &*sim_tool : nullptr)),
       tracker(session.config.tracking, session.calibration.camera, session.calibration.distortion,
-              tracking::tracker_options(session.config.tracking), session.case_description.markers),
+              tracking::tracker_options(session.config.tracking), session.case_description.markers,
+              session.tool_markers()),
       display(open_display(session.config.display, session.calibration)),
       renderer(*display, session.scene, session.volume) {
   if (!session.volume_summary.empty()) log << "ostd: " << session.volume_summary << std::endl;
+  if (session.tool) {
+    log << "ostd: tool \"" << session.tool->name << "\" (" << session.tool->markers.size()
+        << " marker(s)), ";
+    if (session.tool_calibration) {
+      const config::ToolCalibration& c = *session.tool_calibration;
+      tool_tip = ToolTip{Eigen::Vector3d(c.tip_mm[0], c.tip_mm[1], c.tip_mm[2]),
+                         Eigen::Vector3d(c.axis[0], c.axis[1], c.axis[2]).normalized()};
+      log << "tip calibrated " << c.date << " (RMS " << c.rms_mm << " mm)" << std::endl;
+    } else {
+      log << "tip not calibrated (ostd calibrate tool)" << std::endl;
+    }
+  }
 }
 
 LoopOptions loop_options(const config::Config& cfg, DaemonPipeline& pipeline,
@@ -46,6 +61,7 @@ LoopOptions loop_options(const config::Config& cfg, DaemonPipeline& pipeline,
     return intensity;
   };
   options.recalibration_guide = &pipeline.recalibrator;
+  options.tool_tip = pipeline.tool_tip;
   options.after_tracking = [&pipeline](const capture::Frame& frame,
                                        const tracking::TrackResult& tracked,
                                        capture::FrameSource& source) {

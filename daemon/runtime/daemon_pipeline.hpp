@@ -3,6 +3,7 @@
 // place, so that the soak benchmark measures exactly the daemon and not a copy of it
 // that has fallen behind.
 #include <memory>
+#include <optional>
 #include <ostream>
 
 #include "daemon/capture/frame_source.hpp"
@@ -25,6 +26,9 @@ namespace ostd::runtime {
 // Throws ostd::Error naming the device or file that failed.
 struct DaemonPipeline {
   DaemonPipeline(const Session& session, std::ostream& log);
+
+  std::optional<capture::SimTool> sim_tool;  // what the simulated camera renders of the tool
+  std::optional<ToolTip> tool_tip;           // the tool's calibrated tip, when there is one
 
   CalibrationReloader reloader;
   controls::DeviceControls devices;  // buttons and brightness

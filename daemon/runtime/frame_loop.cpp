@@ -17,6 +17,7 @@
 
 #include "daemon/common/clock.hpp"
 #include "daemon/common/error.hpp"
+#include "daemon/model/transform.hpp"
 #include "daemon/runtime/calibration_watcher.hpp"
 #include "daemon/runtime/latency_stats.hpp"
 #include "daemon/runtime/render_quality.hpp"
@@ -214,6 +215,8 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
   int64_t t_next_frame = t_start;
   IntervalCounts interval;
   tracking::PoseFilter filter(tracking::filter_options(options.filter));
+  tracking::PoseFilter tool_filter(tracking::filter_options(options.filter));
+  FrameRecord record;
   double latency_estimate_us = 0;  // running capture → presented latency, for prediction
 
   const std::string source_name = source.describe();
@@ -295,6 +298,7 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     // A frame of another size than the calibration's is never tracked; the journal hears
     // of it when the size changes, not every frame.
     tracking::TrackResult tracked;
+    tracking::TrackResult tool_tracked;
     bool rejected = false;
     const std::string size_problem = frame_size_problem(frame->gray, calibration, source_name);
     if (!size_problem.empty()) {
@@ -306,6 +310,7 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     } else {
       refused_size = cv::Size();
       tracked = tracker->track(frame->gray, frame->t_capture_us);
+      if (tracker->has_tool()) tool_tracked = tracker->tool_result();
       stages.detect.add(tracked.detect_us);
       stages.pose.add(tracked.pose_us);
       rejected = tracked.detected && !tracked.verified;
@@ -319,15 +324,38 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     overlay::DrawParams params;
     params.brightness = brightness;
     const bool drawn = tracked.detected && tracked.verified;
+    record = FrameRecord{};
+    record.sequence = frame->sequence;
+    record.t_capture_us = frame->t_capture_us;
     if (drawn) {
       // After a jump the previous poses are another pose's: nothing to smooth with.
       if (!tracked.continued) filter.reset();
-      filter.update(tracked.T_cam_marker, frame->t_capture_us);
+      record.jaw.T_cam_body = filter.update(tracked.T_cam_marker, frame->t_capture_us);
+      record.jaw.T_cam_body_measured = tracked.T_cam_marker;
+      record.jaw.state = tracked.ambiguous ? overlay::TrackingState::kLowConfidence
+                                           : overlay::TrackingState::kTracking;
       const auto shown_at = frame->t_capture_us + static_cast<int64_t>(latency_estimate_us);
       const Eigen::Matrix4d T_cam_marker = filter.predict(shown_at);
       params.state = tracked.ambiguous ? overlay::TrackingState::kLowConfidence
                                        : overlay::TrackingState::kTracking;
       params.P_display_marker = model::display_projection(calibration, T_cam_marker);
+    }
+    if (tracker->has_tool()) {
+      // The tool's pose has a filter and a state of its own: either body may be lost alone.
+      BodyRecord& tool = record.tool.emplace();
+      if (tool_tracked.detected && tool_tracked.verified) {
+        if (!tool_tracked.continued) tool_filter.reset();
+        tool.T_cam_body = tool_filter.update(tool_tracked.T_cam_marker, frame->t_capture_us);
+        tool.T_cam_body_measured = tool_tracked.T_cam_marker;
+        tool.state = tool_tracked.ambiguous ? overlay::TrackingState::kLowConfidence
+                                            : overlay::TrackingState::kTracking;
+        ++summary.tool_tracked;
+        if (options.tool_tip) {
+          record.tip_cam = model::transform_point(tool.T_cam_body, options.tool_tip->tip_tool);
+          record.axis_cam =
+              (tool.T_cam_body.topLeftCorner<3, 3>() * options.tool_tip->axis_tool).normalized();
+        }
+      }
     }
     if (options.recalibration_guide != nullptr) {
       options.recalibration_guide->observe(
@@ -360,9 +388,11 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
           latency_estimate_us == 0
               ? static_cast<double>(latency)
               : latency_estimate_us + kLatencyWeight * (latency - latency_estimate_us);
+      record.t_present_us = t_shown;
     } else {
       ++summary.not_shown;
     }
+    if (options.on_frame) options.on_frame(record);
 
     ++summary.frames;
     ++interval.frames;

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <ostream>
 #include <string>
 
@@ -13,6 +14,7 @@
 #include "daemon/config/config.hpp"
 #include "daemon/model/calibration.hpp"
 #include "daemon/recalibration/guided_spaam.hpp"
+#include "daemon/runtime/frame_record.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
 #include "overlay/display.hpp"
 #include "overlay/renderer.hpp"
@@ -55,6 +57,14 @@ struct LoopOptions {
   // poll_devices, so a press made now is resolved with this frame), and what it says
   // (a crosshair, a message, the case hidden) drawn into the frame's picture.
   recalibration::FrameGuide* recalibration_guide = nullptr;
+  // When set, called once per camera frame after its picture is presented, with the
+  // frame's times and the poses and states of the jaw and (when the tracker has one) the
+  // tool: the one place the recording and the drilling guidance take frames from. Frames
+  // of a camera that is down are not camera frames and are not handed out.
+  std::function<void(const FrameRecord&)> on_frame;
+  // The tool's calibrated tip and axis, for FrameRecord::tip_cam and axis_cam; none:
+  // the tool is tracked but its tip is not known.
+  std::optional<ToolTip> tool_tip;
 };
 
 struct LoopSummary {
@@ -64,8 +74,9 @@ struct LoopSummary {
   // Frames with a pose that did not explain the frame (tracking::TrackResult::verified),
   // or whose size is not the calibration's: not drawn, shown as lost.
   uint64_t rejected = 0;
-  uint64_t dropped = 0;    // frames the source skipped to stay on the newest one
-  uint64_t no_camera = 0;  // pictures drawn in the "no camera" state (not in frames)
+  uint64_t tool_tracked = 0;  // frames with the tool's pose checked (a tracker with a tool)
+  uint64_t dropped = 0;       // frames the source skipped to stay on the newest one
+  uint64_t no_camera = 0;     // pictures drawn in the "no camera" state (not in frames)
   // Pictures drawn while the display's output was gone (overlay::Display::output_problem):
   // counted in frames, but not in the latency, as they were never on screen.
   uint64_t not_shown = 0;

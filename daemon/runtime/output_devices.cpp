@@ -25,15 +25,16 @@ void check_resolution(const config::Config& cfg, const model::Calibration& calib
 
 std::unique_ptr<capture::FrameSource> open_camera(const config::Config& cfg,
                                                   const model::Calibration& calibration,
-                                                  const std::vector<config::LayoutMarker>& layout) {
+                                                  const std::vector<config::LayoutMarker>& layout,
+                                                  const capture::SimTool* tool) {
   check_resolution(cfg, calibration);
-  return capture::open_source(cfg.camera.source, cfg.camera, cfg.sim, cfg.tracking, layout);
+  return capture::open_source(cfg.camera.source, cfg.camera, cfg.sim, cfg.tracking, layout, tool);
 }
 
 std::unique_ptr<capture::FrameSource> open_daemon_camera(
     const config::Config& cfg, const model::Calibration& calibration,
     const std::vector<config::LayoutMarker>& layout, std::ostream& log,
-    const std::function<void(capture::FrameSource&)>& on_open) {
+    const std::function<void(capture::FrameSource&)>& on_open, const capture::SimTool* tool) {
   check_resolution(cfg, calibration);
   capture::ReconnectOptions options;
   options.attempts = cfg.recovery.attempts;
@@ -41,7 +42,7 @@ std::unique_ptr<capture::FrameSource> open_daemon_camera(
   options.max_interval_s = cfg.recovery.interval_s[1];
   options.frame_timeout_ms = cfg.recovery.timeout_ms;
   return capture::open_recovering_source(cfg.camera.source, cfg.camera, cfg.sim, cfg.tracking,
-                                         layout, options, log, on_open);
+                                         layout, options, log, on_open, tool);
 }
 
 std::unique_ptr<overlay::Display> open_display(const config::DisplayConfig& display,

@@ -7,6 +7,7 @@
 #include "daemon/calibration/calibration_store.hpp"
 #include "daemon/common/error.hpp"
 #include "daemon/config/config_parser.hpp"
+#include "daemon/config/tool_parser.hpp"
 #include "daemon/recalibration/guided_spaam.hpp"
 #include "daemon/runtime/output_devices.hpp"
 #include "daemon/runtime/scan_loading.hpp"
@@ -92,6 +93,40 @@ model::Calibration load_calibration_or_last_good(const std::filesystem::path& fi
   }
 }
 
+std::vector<config::LayoutMarker> Session::tool_markers() const {
+  return tool ? tool->markers : std::vector<config::LayoutMarker>{};
+}
+
+std::optional<capture::SimTool> Session::simulated_tool() const {
+  if (!tool || !tool->tip_mm) return std::nullopt;
+  return capture::SimTool::from(*tool, case_description.plan);
+}
+
+LoadedTool load_tool(const config::ToolConfig& cfg, std::string_view dictionary,
+                     std::vector<config::Diagnostic>& problems) {
+  LoadedTool out;
+  if (cfg.file.empty()) return out;
+  config::Parsed<config::Tool> tool = config::parse_tool_file(cfg.file, dictionary);
+  problems.insert(problems.end(), tool.problems.begin(), tool.problems.end());
+  if (!tool.value) return out;
+  out.tool = std::move(tool.value);
+  std::error_code ec;
+  if (cfg.calibration.empty() || !std::filesystem::exists(cfg.calibration, ec)) return out;
+  config::Parsed<config::ToolCalibration> cal =
+      config::parse_tool_calibration_file(cfg.calibration);
+  problems.insert(problems.end(), cal.problems.begin(), cal.problems.end());
+  if (!cal.value) return out;
+  if (cal.value->tool != out.tool->name) {
+    problems.push_back({cfg.calibration, cal.line_of("tool"),
+                        "tool: this calibration is of \"" + cal.value->tool +
+                            "\", but the tool file " + cfg.file.string() + " is \"" +
+                            out.tool->name + "\"; calibrate this tool (ostd calibrate tool)"});
+    return out;
+  }
+  out.calibration = std::move(cal.value);
+  return out;
+}
+
 SessionCheck check_session(const std::filesystem::path& config_file, const Overrides& overrides,
                            CalibrationChoice choice) {
   SessionCheck out;
@@ -150,6 +185,18 @@ SessionCheck check_session(const std::filesystem::path& config_file, const Overr
     }
   }
 
+  LoadedTool tool = load_tool(cfg.tool, cfg.tracking.dictionary, out.problems);
+  std::optional<capture::SimTool> sim_tool;
+  if (tool.tool && tool.tool->tip_mm) {
+    sim_tool =
+        capture::SimTool::from(*tool.tool, case_file.value ? case_file.value->plan : std::nullopt);
+  } else if (tool.tool && (cfg.sim.path == "pivot" || cfg.sim.path == "drilling") &&
+             cfg.camera.source == "sim:") {
+    report({"sim.path"}, "sim.path \"" + cfg.sim.path + "\" renders the tool, but " +
+                             tool.tool->file.string() +
+                             " gives no geometry.tip_mm to render it with");
+  }
+
   if (calibration) {
     if (const std::string problem = recalibration::targets_problem(
             cfg.recalibration, calibration->display_width, calibration->display_height);
@@ -171,9 +218,11 @@ SessionCheck check_session(const std::filesystem::path& config_file, const Overr
                  "; recalibrate the camera or set the resolution it was calibrated at");
     } else {
       try {
-        const tracking::MarkerTracker tracker(cfg.tracking, cal.camera, cal.distortion,
-                                              tracking::tracker_options(cfg.tracking), layout);
-        if (cfg.camera.source == "sim:") (void)open_camera(cfg, cal, layout);
+        const tracking::MarkerTracker tracker(
+            cfg.tracking, cal.camera, cal.distortion, tracking::tracker_options(cfg.tracking),
+            layout, tool.tool ? tool.tool->markers : std::vector<config::LayoutMarker>{});
+        if (cfg.camera.source == "sim:")
+          (void)open_camera(cfg, cal, layout, sim_tool ? &*sim_tool : nullptr);
       } catch (const Error& e) {
         report({layout.empty() ? "tracking" : "case", "tracking"},
                std::string(layout.empty() ? "tracking: " : "case: ") + e.what());
@@ -188,8 +237,14 @@ SessionCheck check_session(const std::filesystem::path& config_file, const Overr
       volume = std::move(scan->volume);
       volume_summary = std::move(scan->summary);
     }
-    out.session = Session{std::move(cfg),   *calibration,      std::move(*case_file.value),
-                          std::move(scene), std::move(volume), std::move(volume_summary)};
+    out.session = Session{std::move(cfg),
+                          *calibration,
+                          std::move(*case_file.value),
+                          std::move(scene),
+                          std::move(volume),
+                          std::move(volume_summary),
+                          std::move(tool.tool),
+                          std::move(tool.calibration)};
   }
   return out;
 }

@@ -8,9 +8,11 @@
 #include <string_view>
 #include <vector>
 
+#include "daemon/capture/sim_tool.hpp"
 #include "daemon/config/case.hpp"
 #include "daemon/config/config.hpp"
 #include "daemon/config/diagnostic.hpp"
+#include "daemon/config/tool.hpp"
 #include "daemon/model/calibration.hpp"
 #include "overlay/renderer.hpp"
 
@@ -39,7 +41,26 @@ struct Session {
   // The case's scan ([volume]), ready to draw, and its line for the journal.
   std::optional<overlay::SceneVolume> volume;
   std::string volume_summary;
+  // [tool] file's tool, when the config names one, and its pivot calibration when
+  // `ostd calibrate tool` has stored one for it.
+  std::optional<config::Tool> tool;
+  std::optional<config::ToolCalibration> tool_calibration;
+
+  // The tool's markers (empty without a tool), as the tracker takes them.
+  std::vector<config::LayoutMarker> tool_markers() const;
+  // What the simulated camera renders of the tool; std::nullopt without a tool, or when
+  // its tool file gives no tip to render it with.
+  std::optional<capture::SimTool> simulated_tool() const;
 };
+
+// The tool file `file` and its calibration `calibration` (when that file exists), checked
+// as check_session checks them: problems are appended to `problems`.
+struct LoadedTool {
+  std::optional<config::Tool> tool;
+  std::optional<config::ToolCalibration> calibration;
+};
+LoadedTool load_tool(const config::ToolConfig& tool, std::string_view dictionary,
+                     std::vector<config::Diagnostic>& problems);
 
 // What the command line puts over the config: `--input` over camera.source.
 struct Overrides {

@@ -136,11 +136,29 @@ class MarkerTracker {
   MarkerTracker(const config::TrackingConfig& tracking, const model::Intrinsics& intrinsics,
                 const model::Distortion& distortion, const TrackerOptions& options = {},
                 const std::vector<config::LayoutMarker>& layout = {});
+  // The case and a second rigid body, the tool (its markers placed in the tool frame),
+  // tracked in the same frames: one marker detection per frame feeds a pose of each,
+  // each with its own check, ambiguity evidence, motion model and search window, so
+  // either may be lost alone. Throws ostd::Error as above, and when a tool marker's id
+  // is one of the case's.
+  MarkerTracker(const config::TrackingConfig& tracking, const model::Intrinsics& intrinsics,
+                const model::Distortion& distortion, const TrackerOptions& options,
+                const std::vector<config::LayoutMarker>& layout,
+                const std::vector<config::LayoutMarker>& tool);
 
   // `gray` is CV_8UC1, captured at t_capture_us (CLOCK_MONOTONIC microseconds): the
   // motion model judges from these times whether the previous frame is evidence for this
-  // one. Never throws for a frame without a marker: that is ordinary.
+  // one. Never throws for a frame without a marker: that is ordinary. The case's result;
+  // with a tool, the tool's of the same frame is tool_result() afterwards.
   TrackResult track(const cv::Mat& gray, int64_t t_capture_us);
+  // Every body's result of one frame into `results` (resized to bodies()): the case's
+  // first, then the tool's. T_cam_marker is then each body's frame → camera. detect_us
+  // is each body's share: the one detection, plus its own corner refinement.
+  void track_all(const cv::Mat& gray, int64_t t_capture_us, std::vector<TrackResult>& results);
+  // The tool's result of the last track(); not detected when there is no tool.
+  const TrackResult& tool_result() const { return tool_result_; }
+  std::size_t bodies() const { return bodies_.size(); }
+  bool has_tool() const { return bodies_.size() > 1; }
   // Forget the previous frames (pose, search window, ambiguity evidence), e.g. after a
   // pause.
   void reset();
@@ -153,29 +171,74 @@ class MarkerTracker {
     std::array<cv::Point2f, 4> corners{};
     double perimeter_px = 0;
   };
-  // RMS in pixels of the corners of seen_[first, last) under T_cam_case.
-  double reprojection_rms(const Eigen::Matrix4d& T_cam_case, std::size_t first,
+  // The two branches of the planar ambiguity, followed over frames that continue each
+  // other (see choose_branch()).
+  struct Branch {
+    Eigen::Quaterniond rotation = Eigen::Quaterniond::Identity();  // smoothed over frames
+    double evidence = 0;  // its chi-square values summed with forgetting
+  };
+  // One rigid body (the case, or the tool) and what is followed of it from frame to frame.
+  struct Body {
+    Body(const MarkerTracker& tracker, std::vector<config::LayoutMarker> markers, bool rigid);
+    // The layout, each marker's corners in the body frame (IPPE_SQUARE's order, which is
+    // ArUco's) and in its own frame.
+    std::vector<config::LayoutMarker> layout;
+    bool rigid = false;  // false: the layout's markers are alternatives at one place
+    std::vector<std::array<cv::Point3d, 4>> case_corners;
+    std::vector<std::vector<cv::Point3d>> square_corners;
+    std::vector<Eigen::Matrix4d> T_marker_case;
+    EdgeRefiner edge_refiner;
+    PoseChecker checker;
+    MotionModel motion;
+    std::array<Branch, 2> branches{};
+    bool branches_valid = false;
+    std::size_t current_branch = 0;  // the branch drawn last frame
+    // The previous frame's corners, for roi_search.
+    std::vector<cv::Point2f> last_corners;
+    // Reused between frames so that the steady state does not allocate per frame.
+    std::vector<Seen> seen;
+    std::vector<EdgeMeasurement> edges;   // per layout marker, this frame's outline
+    std::vector<cv::Point2d> distorted;   // normalised corners of every marker seen
+    std::vector<cv::Point2d> normalized;  // and undistorted
+    std::vector<cv::Point2d> marker_normalized = std::vector<cv::Point2d>(4);
+    std::vector<cv::Point3d> joint_object;  // body-frame corners of every marker seen
+    std::vector<cv::Mat> rvecs;             // the two poses of the planar ambiguity
+    std::vector<cv::Mat> tvecs;
+  };
+  // Where a body stands in this frame's search.
+  struct Attempt {
+    bool found = false;
+    bool solved = false;
+  };
+
+  // RMS in pixels of the corners of b.seen[first, last) under T_cam_case.
+  double reprojection_rms(const Body& b, const Eigen::Matrix4d& T_cam_case, std::size_t first,
                           std::size_t last) const;
   // Runs ArUco on `gray` inside `roi` reduced by `scale`, corners and ids in full-image
   // pixels.
   void detect(const cv::Mat& gray, const cv::Rect& roi, double scale);
-  // Fills seen_ with the layout markers among the detections (the first alternative
+  // Fills b.seen with the layout markers among the detections (the first alternative
   // only, without a rigid layout); false when there is none.
-  bool find_case_markers();
-  // Refines and measures seen_'s corners, then solves and checks the pose into `result`.
+  bool find_markers(Body& b);
+  // Refines and measures b.seen's corners, then solves and checks the pose into `result`.
   // False when no pose could be solved.
-  bool measure_and_solve(const cv::Mat& gray, int64_t t_us, TrackResult& result);
-  void refine(const cv::Mat& gray, Seen& seen);
-  // Normalised, undistorted image points of seen_[i] into normalized_[4i, 4i + 4).
-  void normalize_seen();
-  bool solve(int64_t t_us, TrackResult& result);
+  bool measure_and_solve(Body& b, const cv::Mat& gray, int64_t t_us, TrackResult& result);
+  void refine(Body& b, const cv::Mat& gray, Seen& seen);
+  // Normalised, undistorted image points of b.seen[i] into b.normalized[4i, 4i + 4).
+  void normalize_seen(Body& b);
+  bool solve(Body& b, int64_t t_us, TrackResult& result);
   // Chooses between two candidate poses of the planar ambiguity (fits[0] the better on
   // this frame), using the previous frames when `continued`. Returns the index chosen
   // and sets result.ambiguous.
-  std::size_t choose_branch(const std::array<Eigen::Matrix4d, 2>& candidates,
+  std::size_t choose_branch(Body& b, const std::array<Eigen::Matrix4d, 2>& candidates,
                             const std::array<PoseFit, 2>& fits, bool continued,
                             TrackResult& result);
+  // Around the previous frame's corners of every body that has them.
   cv::Rect search_window(const cv::Mat& gray) const;
+  // Finds body i among this detection's markers and solves its pose.
+  void attempt(std::size_t i, const cv::Mat& gray, int64_t t_us, TrackResult& result, Attempt& a);
+  // The result of body i once the frame's search is over.
+  void finish(std::size_t i, const Attempt& a, TrackResult& result);
 
   config::TrackingConfig config_;
   TrackerOptions options_;
@@ -184,28 +247,8 @@ class MarkerTracker {
   model::Intrinsics intrinsics_;
   model::Distortion distortion_model_;
   cv::Matx<double, 1, 5> distortion_;  // the same coefficients, for OpenCV
-  // The layout, each marker's corners in the case frame (IPPE_SQUARE's order, which is
-  // ArUco's) and in its own frame.
-  std::vector<config::LayoutMarker> layout_;
-  bool rigid_ = false;  // false: the layout's markers are alternatives at one place
-  std::vector<std::array<cv::Point3d, 4>> case_corners_;
-  std::vector<std::vector<cv::Point3d>> square_corners_;
-  std::vector<Eigen::Matrix4d> T_marker_case_;
-  int marker_cells_ = 0;  // cells across a marker, border included
-  EdgeRefiner edge_refiner_;
-  PoseChecker checker_;
-  MotionModel motion_;
-  // The two branches of the planar ambiguity, followed over frames that continue each
-  // other (see choose_branch()).
-  struct Branch {
-    Eigen::Quaterniond rotation = Eigen::Quaterniond::Identity();  // smoothed over frames
-    double evidence = 0;  // its chi-square values summed with forgetting
-  };
-  std::array<Branch, 2> branches_{};
-  bool branches_valid_ = false;
-  std::size_t current_branch_ = 0;  // the branch drawn last frame
-  // The previous frame's corners, for roi_search.
-  std::vector<cv::Point2f> last_corners_;
+  int marker_cells_ = 0;               // cells across a marker, border included
+  std::vector<Body> bodies_;           // the case's first
   int frames_since_full_search_ = 0;
   double last_scale_ = 1.0;  // the scale the markers were last found at
   int frames_lost_ = 0;      // frames in a row in which nothing was found
@@ -214,15 +257,11 @@ class MarkerTracker {
   std::vector<std::vector<cv::Point2f>> corners_;
   std::vector<std::vector<cv::Point2f>> rejected_;
   std::vector<int> ids_;
-  std::vector<Seen> seen_;
-  std::vector<EdgeMeasurement> edges_;  // per layout marker, this frame's outline
   std::vector<cv::Point2f> refined_ = std::vector<cv::Point2f>(4);
-  std::vector<cv::Point2d> distorted_;   // normalised corners of every marker seen
-  std::vector<cv::Point2d> normalized_;  // and undistorted
-  std::vector<cv::Point2d> marker_normalized_ = std::vector<cv::Point2d>(4);
-  std::vector<cv::Point3d> joint_object_;  // case-frame corners of every marker seen
-  std::vector<cv::Mat> rvecs_;             // the two poses of the planar ambiguity
-  std::vector<cv::Mat> tvecs_;
+  std::vector<cv::Point2f> window_corners_;
+  std::vector<Attempt> attempts_;
+  std::vector<TrackResult> results_;
+  TrackResult tool_result_;
 };
 
 }  // namespace ostd::tracking

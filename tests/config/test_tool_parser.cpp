@@ -41,7 +41,7 @@ position_mm = [21.0, 0.0, 0.0]
 rotation_deg = [0, 0, 90]
 [geometry]
 axis = [0.0, 0.0, -2.0]
-tip_mm = [0.0, -40.0, -90.0]
+tip_mm = [0.0, 40.0, -90.0]
 )";
 
 TEST(ToolFile, TheShippedExampleIsValid) {
@@ -66,7 +66,7 @@ TEST(ToolFile, ReadsMarkersAndGeometry) {
   EXPECT_NEAR(tool.markers[1].T_case_marker[3], 21, 1e-12);
   // The axis comes back at unit length.
   EXPECT_EQ(tool.axis, (std::array<double, 3>{0, 0, -1}));
-  EXPECT_EQ(tool.tip_mm, (std::array<double, 3>{0, -40, -90}));
+  EXPECT_EQ(tool.tip_mm, (std::array<double, 3>{0, 40, -90}));
 }
 
 TEST(ToolFile, TipIsOptional) {

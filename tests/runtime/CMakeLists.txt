@@ -2,3 +2,11 @@
 add_executable(test_render_quality test_render_quality.cpp ${OSTD_SOURCE_DIR}/daemon/runtime/render_quality.cpp)
 target_link_libraries(test_render_quality PRIVATE GTest::gtest_main)
 gtest_discover_tests(test_render_quality TEST_PREFIX "runtime." DISCOVERY_TIMEOUT 30)
+
+# The frame loop's records of the jaw and the handpiece, and `ostd calibrate tool`, on the
+# simulated camera with the offscreen display.
+add_executable(test_tool_frames test_tool_frames.cpp)
+target_link_libraries(test_tool_frames PRIVATE ostd_commands ostd_runtime GTest::gtest_main)
+target_compile_definitions(test_tool_frames PRIVATE OSTD_SOURCE_DIR="${OSTD_SOURCE_DIR}")
+gtest_discover_tests(test_tool_frames TEST_PREFIX "runtime." DISCOVERY_TIMEOUT 30
+  PROPERTIES TIMEOUT 300)
