@@ -24,3 +24,9 @@ target_link_libraries(test_tool_tracking
 target_compile_definitions(test_tool_tracking PRIVATE OSTD_SOURCE_DIR="${OSTD_SOURCE_DIR}")
 gtest_discover_tests(test_tool_tracking TEST_PREFIX "tracking." DISCOVERY_TIMEOUT 30)
 
+
+# The same on prints warped onto photographs, without ostd's simulator.
+add_executable(test_tool_photographs test_tool_photographs.cpp)
+target_link_libraries(test_tool_photographs
+  PRIVATE GTest::gtest_main ostd_bench ostd_tracking ostd_model ostd_common)
+gtest_discover_tests(test_tool_photographs TEST_PREFIX "tracking." DISCOVERY_TIMEOUT 30)
