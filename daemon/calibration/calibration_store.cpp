@@ -352,7 +352,7 @@ std::string CalibrationStore::write_checked(const std::string& text, const std::
   const Lock lock(history_dir());
   remove_leftover_temporary_files();
   save_current();
-  const std::string id = add_to_history(text, method);
+  std::string id = add_to_history(text, method);
   write_file_atomically(current_file_, text);
   prune_history();
   return id;
