@@ -73,6 +73,7 @@ int replay_command(const ReplayArgs& args) {
   if (session.case_description.plan) {
     const auto& e = session.case_description.plan->entry_mm;
     options.plane_point_case = Eigen::Vector3d(e[0], e[1], e[2]);
+    options.plan = session.case_description.plan;
   }
   config::DisplayConfig display_config = session.config.display;
   if (args.to_display) {

@@ -185,8 +185,7 @@ const char* to_string(Band band) {
 
 // ---- the live figures --------------------------------------------------------------------
 
-Figures compute_figures(const config::CasePlan& plan, const NerveSurface& nerve,
-                        const DrillPose& drill) {
+Figures plan_figures(const config::CasePlan& plan, const DrillPose& drill) {
   const Vector3d entry = to_vector(plan.entry_mm);
   const Vector3d along = to_vector(plan.apex_mm) - entry;
   const double planned_depth = along.norm();
@@ -205,12 +204,21 @@ Figures compute_figures(const config::CasePlan& plan, const NerveSurface& nerve,
     f.tilt = d - d.dot(a) * a;
     f.angle_deg = degrees(angle_between(d, a));
   }
+  return f;
+}
 
+void set_nerve_distance(Figures& f, const config::CasePlan& plan, double nerve_distance_mm) {
+  f.nerve_distance_mm = nerve_distance_mm;
+  f.band = band_for(nerve_distance_mm, plan.safety_margin_mm);
+  f.within_margin = !(nerve_distance_mm >= plan.safety_margin_mm);
+}
+
+Figures compute_figures(const config::CasePlan& plan, const NerveSurface& nerve,
+                        const DrillPose& drill) {
+  Figures f = plan_figures(plan, drill);
   const NerveSurface::Nearest nearest = nerve.nearest(drill.tip_mm);
-  f.nerve_distance_mm = nearest.distance_mm;
+  set_nerve_distance(f, plan, nearest.distance_mm);
   f.nerve_point_mm = nearest.point_mm;
-  f.band = band_for(f.nerve_distance_mm, plan.safety_margin_mm);
-  f.within_margin = !(f.nerve_distance_mm >= plan.safety_margin_mm);
   return f;
 }
 

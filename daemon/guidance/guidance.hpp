@@ -97,6 +97,11 @@ struct Figures {
 // to it); a zero drill direction gives angle 0 and no tilt.
 Figures compute_figures(const config::CasePlan& plan, const NerveSurface& nerve,
                         const DrillPose& drill);
+// The same in two halves, for a replay that has the recorded nerve distance but no mesh:
+// the figures against the plan alone (the nerve's left at their defaults), and the nerve
+// distance with its band and the alarm's rule.
+Figures plan_figures(const config::CasePlan& plan, const DrillPose& drill);
+void set_nerve_distance(Figures& figures, const config::CasePlan& plan, double nerve_distance_mm);
 
 // The nerve alarm. Rule, without hysteresis: it is on exactly while the last figures
 // observed had the tip closer to the nerve than the safety margin (Figures::within_margin,

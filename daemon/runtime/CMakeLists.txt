@@ -4,6 +4,7 @@
 add_library(ostd_runtime
   calibration_watcher.cpp
   daemon_pipeline.cpp
+  drill_guide.cpp
   frame_loop.cpp
   latency_stats.cpp
   output_devices.cpp
@@ -15,5 +16,5 @@ add_library(ostd_runtime
 target_link_libraries(ostd_runtime
   PUBLIC ostd_config ostd_calibration ostd_model ostd_capture ostd_tracking ostd_overlay
          ostd_volume ostd_service ostd_control ostd_exposure ostd_controls ostd_recalibration
-         ostd_session_replay ostd_sessions
+         ostd_session_replay ostd_sessions ostd_guidance
          ostd_common ostd_opencv Eigen3::Eigen)

@@ -8,53 +8,71 @@
 namespace ostd::runtime {
 namespace {
 
+// The store's id of the calibration in force at `file` ("current" when the store cannot
+// be listed: the session still records).
+std::string current_calibration_id(const std::filesystem::path& file, const char* suffix) {
+  try {
+    const calibration::CalibrationStore store(file, calibration::CalibrationStore::kDefaultKeep,
+                                              suffix);
+    for (const calibration::StoreEntry& e : store.list().history)
+      if (e.current) return e.id;
+  } catch (const std::exception&) {
+  }
+  return "current";
+}
+
 // The session file's facts of this generation: the files it runs on and their versions.
 sessions::SessionInfo session_info(const Session& session) {
-  std::string calibration_id = "current";
-  try {
-    const calibration::CalibrationStore store(session.config.calibration_file);
-    for (const calibration::StoreEntry& e : store.list().history)
-      if (e.current) {
-        calibration_id = e.id;
-        break;
-      }
-  } catch (const std::exception&) {
-    // A store that cannot be listed leaves the id as "current": the session still records.
-  }
   const model::Calibration& c = session.calibration;
-  return {
+  sessions::SessionInfo info = {
       {std::string(sessions::kInfoConfigFile), session.config.file.string()},
       {std::string(sessions::kInfoConfigVersion), file_version(session.config.file)},
       {std::string(sessions::kInfoCaseFile), session.case_description.file.string()},
       {std::string(sessions::kInfoCaseName), session.case_description.name},
       {std::string(sessions::kInfoCaseVersion), file_version(session.case_description.file)},
       {std::string(sessions::kInfoCalibrationFile), session.config.calibration_file.string()},
-      {std::string(sessions::kInfoCalibrationId), calibration_id},
+      {std::string(sessions::kInfoCalibrationId),
+       current_calibration_id(session.config.calibration_file, ".yaml")},
       {std::string(sessions::kInfoDisplaySize),
        std::to_string(c.display_width) + "x" + std::to_string(c.display_height)},
   };
+  if (session.tool) {
+    info.emplace_back(std::string(sessions::kInfoToolFile), session.config.tool.file.string());
+    info.emplace_back(std::string(sessions::kInfoToolCalibrationId),
+                      session.tool_calibration
+                          ? current_calibration_id(session.config.tool.calibration, ".toml")
+                          : std::string("none"));
+  }
+  return info;
 }
 
 }  // namespace
 
 DaemonPipeline::DaemonPipeline(const Session& session, std::ostream& log)
-    : reloader(session.config.calibration_file, session.config.tracking, log,
-               session.case_description.markers),
+    : sim_tool(session.simulated_tool()),
+      reloader(session.config.calibration_file, session.config.tracking, log,
+               session.case_description.markers, session.tool_markers()),
       devices(session.config, log),
       calibration_store(session.config.calibration_file),
       recalibrator(session.config.recalibration, session.calibration.display_width,
                    session.calibration.display_height, calibration_store, log),
       exposure(session.config.exposure, exposure::marker_cells(session.config.tracking.dictionary),
                log),
-      source(open_daemon_camera(session.config, session.calibration,
-                                session.case_description.markers, log,
-                                [this](capture::FrameSource& s) { exposure.on_open(s); })),
+      source(open_daemon_camera(
+          session.config, session.calibration, session.case_description.markers, log,
+          [this](capture::FrameSource& s) { exposure.on_open(s); },
+          sim_tool ? &*sim_tool : nullptr)),
       tracker(session.config.tracking, session.calibration.camera, session.calibration.distortion,
-              tracking::tracker_options(session.config.tracking), session.case_description.markers),
+              tracking::tracker_options(session.config.tracking), session.case_description.markers,
+              session.tool_markers()),
       display(open_display(session.config.display, session.calibration)),
-      renderer(*display, session.scene, session.volume) {
+      renderer(*display, session.scene, session.volume),
+      log(log) {
   if (!session.volume_summary.empty()) log << "ostd: " << session.volume_summary << std::endl;
   recording = SessionRecording::start(session.config.session, session_info(session), log);
+  drill_guide = make_drill_guide(session, log);
+  if (drill_guide && drill_guide->plan() != nullptr)
+    alarm = controls::open_alarm_output(session.config.alarm, log);
 }
 
 LoopOptions loop_options(const config::Config& cfg, DaemonPipeline& pipeline,
@@ -79,17 +97,30 @@ LoopOptions loop_options(const config::Config& cfg, DaemonPipeline& pipeline,
     return intensity;
   };
   options.recalibration_guide = &pipeline.recalibrator;
+  if (pipeline.drill_guide) options.drill_guide = &*pipeline.drill_guide;
   options.after_tracking = [&pipeline](const capture::Frame& frame,
                                        const tracking::TrackResult& tracked,
                                        capture::FrameSource& source) {
     pipeline.exposure.update(frame, tracked, source);
   };
-  if (pipeline.recording) {
-    options.on_frame = [&pipeline](const sessions::FrameSample& sample,
-                                   const capture::Frame* camera) {
+  options.on_frame = [&pipeline](const sessions::FrameSample& sample,
+                                 const capture::Frame* camera) {
+    if (pipeline.recording)
       pipeline.recording->frame(sample, camera != nullptr ? camera->gray : cv::Mat());
-    };
-  }
+    // The buzzer follows the alarm as the picture just shown has it.
+    if (pipeline.alarm) {
+      try {
+        pipeline.alarm->set(pipeline.drill_guide->alarm_active());
+      } catch (const std::exception& e) {
+        pipeline.log << "ostd: alarm: " << e.what() << "; the nerve alarm is on the display only"
+                     << std::endl;
+        pipeline.alarm.reset();
+      }
+    }
+  };
+  options.on_event = [&pipeline](const sessions::SessionEvent& event) {
+    if (pipeline.recording) pipeline.recording->event(event.t_us, event.kind, event.detail);
+  };
   return options;
 }
 

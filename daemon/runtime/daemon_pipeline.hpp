@@ -3,13 +3,16 @@
 // place, so that the soak benchmark measures exactly the daemon and not a copy of it
 // that has fallen behind.
 #include <memory>
+#include <optional>
 #include <ostream>
 
 #include "daemon/capture/frame_source.hpp"
+#include "daemon/controls/alarm_output.hpp"
 #include "daemon/controls/device_controls.hpp"
 #include "daemon/exposure/marker_exposure.hpp"
 #include "daemon/recalibration/guided_spaam.hpp"
 #include "daemon/runtime/calibration_watcher.hpp"
+#include "daemon/runtime/drill_guide.hpp"
 #include "daemon/runtime/frame_loop.hpp"
 #include "daemon/runtime/session.hpp"
 #include "daemon/runtime/session_recording.hpp"
@@ -27,6 +30,8 @@ namespace ostd::runtime {
 struct DaemonPipeline {
   DaemonPipeline(const Session& session, std::ostream& log);
 
+  std::optional<capture::SimTool> sim_tool;  // what the simulated camera renders of the tool
+
   CalibrationReloader reloader;
   controls::DeviceControls devices;  // buttons and brightness
   // The guided recalibration: its result goes through the store of the configured
@@ -41,6 +46,11 @@ struct DaemonPipeline {
   // This generation's training session (a new config or case is a new session); null
   // when not recorded ([session], daemon/runtime/session_recording.hpp).
   std::unique_ptr<SessionRecording> recording;
+  // The handpiece's tip and the figures against the plan; none without a [tool].
+  std::optional<DrillGuide> drill_guide;
+  // The nerve alarm's buzzer ([alarm] line); null without one or without a plan to guide.
+  std::unique_ptr<controls::AlarmOutput> alarm;
+  std::ostream& log;
 };
 
 // The loop options of the session's config ([run], [display], [filter], camera.fps),

@@ -17,6 +17,7 @@
 
 #include "daemon/common/clock.hpp"
 #include "daemon/common/error.hpp"
+#include "daemon/model/transform.hpp"
 #include "daemon/runtime/calibration_watcher.hpp"
 #include "daemon/runtime/latency_stats.hpp"
 #include "daemon/runtime/render_quality.hpp"
@@ -215,6 +216,7 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
   int64_t t_next_frame = t_start;
   IntervalCounts interval;
   tracking::PoseFilter filter(tracking::filter_options(options.filter));
+  tracking::PoseFilter tool_filter(tracking::filter_options(options.filter));
   double latency_estimate_us = 0;  // running capture → presented latency, for prediction
 
   const std::string source_name = source.describe();
@@ -249,6 +251,9 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
       if (std::optional<CalibrationUpdate> update =
               options.calibration_reloader->poll(calibration)) {
         calibration = std::move(update->calibration);
+        if (options.on_event)
+          options.on_event({monotonic_us(), summary.frames + summary.no_camera, "reload",
+                            std::move(update->description)});
         if (update->tracker) {
           reloaded_tracker = std::move(update->tracker);
           tracker = reloaded_tracker.get();
@@ -306,6 +311,7 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     // A frame of another size than the calibration's is never tracked; the journal hears
     // of it when the size changes, not every frame.
     tracking::TrackResult tracked;
+    tracking::TrackResult tool_tracked;
     bool rejected = false;
     const std::string size_problem = frame_size_problem(frame->gray, calibration, source_name);
     if (!size_problem.empty()) {
@@ -317,6 +323,7 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     } else {
       refused_size = cv::Size();
       tracked = tracker->track(frame->gray, frame->t_capture_us);
+      if (tracker->has_tool()) tool_tracked = tracker->tool_result();
       stages.detect.add(tracked.detect_us);
       stages.pose.add(tracked.pose_us);
       rejected = tracked.detected && !tracked.verified;
@@ -335,17 +342,41 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     sample.brightness = brightness;
     sample.tool.state = sessions::BodyState::kLost;
     const bool drawn = tracked.detected && tracked.verified;
+    std::optional<Eigen::Matrix4d> T_cam_case, T_cam_tool;  // filtered, at the capture
     if (drawn) {
       // After a jump the previous poses are another pose's: nothing to smooth with.
       if (!tracked.continued) filter.reset();
-      filter.update(tracked.T_cam_marker, frame->t_capture_us);
+      T_cam_case = filter.update(tracked.T_cam_marker, frame->t_capture_us);
       const auto shown_at = frame->t_capture_us + static_cast<int64_t>(latency_estimate_us);
       sample.jaw.state =
           tracked.ambiguous ? sessions::BodyState::kLowConfidence : sessions::BodyState::kTracking;
       sample.jaw.T_cam_body = tracked.T_cam_marker;
       sample.T_cam_case_drawn = filter.predict(shown_at);
     }
-    overlay::DrawParams params = sessions::recorded_draw_params(sample, calibration);
+    if (tracker->has_tool() && tool_tracked.detected && tool_tracked.verified) {
+      // The tool's pose has a filter and a state of its own: either body may be lost alone.
+      if (!tool_tracked.continued) tool_filter.reset();
+      T_cam_tool = tool_filter.update(tool_tracked.T_cam_marker, frame->t_capture_us);
+      sample.tool.state = tool_tracked.ambiguous ? sessions::BodyState::kLowConfidence
+                                                 : sessions::BodyState::kTracking;
+      sample.tool.T_cam_body = tool_tracked.T_cam_marker;
+      ++summary.tool_tracked;
+    }
+    const config::CasePlan* plan = nullptr;
+    if (options.drill_guide != nullptr) {
+      plan = options.drill_guide->plan();
+      const guidance::NerveAlarm::Change change = options.drill_guide->update(
+          sample, T_cam_case ? &*T_cam_case : nullptr, T_cam_tool ? &*T_cam_tool : nullptr);
+      if (change != guidance::NerveAlarm::Change::kNone && options.on_event) {
+        char detail[96];
+        std::snprintf(detail, sizeof detail, "the tip %.2f mm from the nerve (margin %.2f mm)",
+                      sample.guidance->nerve_mm, plan->safety_margin_mm);
+        options.on_event({frame->t_capture_us, sample.frame,
+                          change == guidance::NerveAlarm::Change::kFired ? "alarm-on" : "alarm-off",
+                          detail});
+      }
+    }
+    overlay::DrawParams params = sessions::recorded_draw_params(sample, calibration, plan);
     if (options.recalibration_guide != nullptr) {
       options.recalibration_guide->observe(
           recalibration_observation(tracked, size_problem, frame->t_capture_us), calibration);

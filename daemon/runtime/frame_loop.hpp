@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <ostream>
 #include <string>
 
@@ -13,6 +14,7 @@
 #include "daemon/config/config.hpp"
 #include "daemon/model/calibration.hpp"
 #include "daemon/recalibration/guided_spaam.hpp"
+#include "daemon/runtime/drill_guide.hpp"
 #include "daemon/sessions/session_record.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
 #include "overlay/display.hpp"
@@ -58,9 +60,16 @@ struct LoopOptions {
   recalibration::FrameGuide* recalibration_guide = nullptr;
   // When set, called after every picture presented with what it showed, ready for the
   // session file: the frame's number (pictures counted from 0, "no camera" ones included),
-  // times, the case's measured and drawn poses, the state and the brightness; and the
-  // camera frame it was made from (null for a "no camera" picture).
+  // times, the poses and states of the jaw and the tool, the drill's tip and figures, the
+  // brightness; and the camera frame it was made from (null for a "no camera" picture).
   std::function<void(const sessions::FrameSample&, const capture::Frame*)> on_frame;
+  // When set, told of what happened at the frame about to be recorded: the nerve alarm
+  // on and off, a calibration taken into use or refused.
+  std::function<void(const sessions::SessionEvent&)> on_event;
+  // When set, the drilling guidance: the tool's tip and the figures against the case's
+  // plan, computed for every camera frame and drawn with it (the tool's pose needs a
+  // tracker with the tool's markers).
+  DrillGuide* drill_guide = nullptr;
 };
 
 struct LoopSummary {
@@ -70,8 +79,9 @@ struct LoopSummary {
   // Frames with a pose that did not explain the frame (tracking::TrackResult::verified),
   // or whose size is not the calibration's: not drawn, shown as lost.
   uint64_t rejected = 0;
-  uint64_t dropped = 0;    // frames the source skipped to stay on the newest one
-  uint64_t no_camera = 0;  // pictures drawn in the "no camera" state (not in frames)
+  uint64_t tool_tracked = 0;  // frames with the tool's pose checked (a tracker with a tool)
+  uint64_t dropped = 0;       // frames the source skipped to stay on the newest one
+  uint64_t no_camera = 0;     // pictures drawn in the "no camera" state (not in frames)
   // Pictures drawn while the display's output was gone (overlay::Display::output_problem):
   // counted in frames, but not in the latency, as they were never on screen.
   uint64_t not_shown = 0;

@@ -142,18 +142,26 @@ void SessionRecording::check() {
 }
 
 void SessionRecording::frame(const sessions::FrameSample& sample, const cv::Mat& gray) {
-  writer_->add(sample);
+  // The recording numbers its frames: the frame loop counts from 0 each time it starts
+  // again with the same pipeline (a brightness set over the socket), the file never.
+  sessions::FrameSample numbered = sample;
+  numbered.frame = next_frame_++;
+  writer_->add(numbered);
   if (picture_every_ > 0 && !gray.empty() &&
-      sample.frame % static_cast<uint64_t>(picture_every_) == 0) {
-    // Grey at quality 75: the eye view needs the scene, not its fine texture.
-    if (cv::imencode(".jpg", gray, jpeg_, {cv::IMWRITE_JPEG_QUALITY, 75}))
-      writer_->add_picture(sample.frame, jpeg_);
+      numbered.frame % static_cast<uint64_t>(picture_every_) == 0) {
+    // The frame loop only copies the picture; the writer's thread encodes it. Grey at
+    // quality 75: the eye view needs the scene, not its fine texture.
+    writer_->add_picture(numbered.frame, [picture = gray.clone()] {
+      std::vector<unsigned char> jpeg;
+      if (!cv::imencode(".jpg", picture, jpeg, {cv::IMWRITE_JPEG_QUALITY, 75})) jpeg.clear();
+      return jpeg;
+    });
   }
   check();
 }
 
-void SessionRecording::event(int64_t t_us, uint64_t frame, std::string kind, std::string detail) {
-  writer_->add(sessions::SessionEvent{t_us, frame, std::move(kind), std::move(detail)});
+void SessionRecording::event(int64_t t_us, std::string kind, std::string detail) {
+  writer_->add(sessions::SessionEvent{t_us, next_frame_, std::move(kind), std::move(detail)});
   check();
 }
 

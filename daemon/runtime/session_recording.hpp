@@ -34,10 +34,13 @@ class SessionRecording {
   static std::unique_ptr<SessionRecording> start(const config::SessionConfig& config,
                                                  sessions::SessionInfo info, std::ostream& log);
 
-  // Records a frame, and the camera's picture of it every picture_every frames.
+  // Records a frame, numbered by the recording (sample.frame is not used), and the
+  // camera's picture of it every picture_every frames.
   void frame(const sessions::FrameSample& sample, const cv::Mat& gray);
-  void event(int64_t t_us, uint64_t frame, std::string kind, std::string detail);
-
+  // Records an event at the frame about to be recorded (events come before their
+  // frame's picture is drawn: a press, the alarm of the figures being drawn).
+  void event(int64_t t_us, std::string kind, std::string detail);
+  uint64_t frames_recorded() const { return next_frame_; }
   const std::filesystem::path& file() const { return writer_->file(); }
   // Empty while recording, else why it stopped (logged once, at the first frame after).
   std::string problem() const { return writer_->problem(); }
@@ -52,7 +55,7 @@ class SessionRecording {
   int picture_every_ = 0;
   std::ostream& log_;
   bool stopped_logged_ = false;
-  std::vector<unsigned char> jpeg_;
+  uint64_t next_frame_ = 0;
 };
 
 }  // namespace ostd::runtime

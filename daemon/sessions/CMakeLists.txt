@@ -7,7 +7,8 @@ target_link_libraries(ostd_sessions PUBLIC ostd_common Eigen3::Eigen PRIVATE SQL
 # The replay draws with the renderer; kept apart so that the file needs no GL.
 add_library(ostd_session_replay STATIC replay.cpp)
 target_link_libraries(ostd_session_replay
-  PUBLIC ostd_sessions ostd_model ostd_overlay ostd_common ostd_opencv Eigen3::Eigen)
+  PUBLIC ostd_sessions ostd_model ostd_overlay ostd_guidance ostd_config ostd_common ostd_opencv
+  Eigen3::Eigen)
 
 # The instructor's report: cairo (Debian's libcairo2) draws the same page as PDF or PNG.
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo cairo-pdf cairo-png)

@@ -15,12 +15,41 @@
 #include <Eigen/LU>
 
 #include "daemon/common/error.hpp"
+#include "daemon/guidance/guidance.hpp"
 #include "daemon/model/camera.hpp"
 
 namespace ostd::sessions {
 
+overlay::GuidanceView recorded_guidance_view(const FrameSample& frame,
+                                             const GuidanceSample& recorded,
+                                             const config::CasePlan& plan) {
+  const Eigen::Vector3d entry(plan.entry_mm[0], plan.entry_mm[1], plan.entry_mm[2]);
+  const Eigen::Vector3d apex(plan.apex_mm[0], plan.apex_mm[1], plan.apex_mm[2]);
+  overlay::GuidanceView view;
+  view.plan_axis = (apex - entry).normalized();
+  view.planned_depth_mm = (apex - entry).norm();
+  view.alarm = recorded.alarm;
+  view.tool_seen = frame.tip_case_mm && frame.axis_case;
+  if (!view.tool_seen) return view;
+  view.tip_mm = *frame.tip_case_mm;
+  view.direction = *frame.axis_case;
+  // The figures against the plan again from the recorded tip: the same arithmetic as the
+  // live ones; the nerve's distance as recorded, since a replay has no mesh to measure.
+  guidance::Figures f = guidance::plan_figures(plan, {view.tip_mm, view.direction});
+  guidance::set_nerve_distance(f, plan, recorded.nerve_mm);
+  view.lateral_offset_mm = f.lateral_offset_mm;
+  view.tilt = f.tilt;
+  view.angle_deg = f.angle_deg;
+  view.depth_mm = f.depth_mm;
+  view.depth_remaining_mm = f.depth_remaining_mm;
+  view.nerve_distance_mm = f.nerve_distance_mm;
+  view.band = static_cast<overlay::GuidanceBand>(f.band);
+  return view;
+}
+
 overlay::DrawParams recorded_draw_params(const FrameSample& frame,
-                                         const model::Calibration& calibration) {
+                                         const model::Calibration& calibration,
+                                         const config::CasePlan* plan) {
   overlay::DrawParams params;
   params.brightness = frame.brightness;
   switch (frame.jaw.state) {
@@ -43,6 +72,8 @@ overlay::DrawParams recorded_draw_params(const FrameSample& frame,
     params.P_display_marker = model::display_projection(calibration, *frame.T_cam_case_drawn);
   else if (drawn)
     params.state = overlay::TrackingState::kLost;  // a drawn state without its pose
+  if (plan != nullptr && frame.guidance)
+    params.guidance = recorded_guidance_view(frame, *frame.guidance, *plan);
   return params;
 }
 
@@ -145,7 +176,7 @@ ReplaySummary replay_session(const RecordedSession& session, const model::Calibr
     previous_t = frame.t_capture_us;
     previous_wall = std::chrono::steady_clock::now();
 
-    renderer.draw(recorded_draw_params(frame, calibration));
+    renderer.draw(recorded_draw_params(frame, calibration, options.plan ? &*options.plan : nullptr));
     display.present();
     ++summary.drawn;
     if (options.png_dir.empty() && options.video.empty() && !options.on_picture) continue;

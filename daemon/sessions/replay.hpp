@@ -12,6 +12,7 @@
 #include <Eigen/Core>
 #include <opencv2/core/mat.hpp>
 
+#include "daemon/config/case.hpp"
 #include "daemon/model/calibration.hpp"
 #include "daemon/sessions/session_file.hpp"
 #include "overlay/display.hpp"
@@ -19,11 +20,21 @@
 
 namespace ostd::sessions {
 
-// What the frame loop drew for a recorded frame: the state, the brightness and the case's
-// projection from the drawn pose. The frame loop builds its own parameters through this,
-// so a replay draws what was shown by construction, and a test holds it to that.
+// What the frame loop drew for a recorded frame: the state, the brightness, the case's
+// projection from the drawn pose, and with the case's `plan` (null: none) the guidance
+// view of the recorded tip, nerve distance and alarm. The frame loop builds its own
+// parameters through this, so a replay draws what was shown by construction, and a test
+// holds it to that.
 overlay::DrawParams recorded_draw_params(const FrameSample& frame,
-                                         const model::Calibration& calibration);
+                                         const model::Calibration& calibration,
+                                         const config::CasePlan* plan = nullptr);
+
+// The guidance view of a frame that has guidance, against `plan`: the figures from the
+// recorded tip and axis (none when the tip was not seen), the recorded nerve distance
+// and the alarm as recorded.
+overlay::GuidanceView recorded_guidance_view(const FrameSample& frame,
+                                             const GuidanceSample& recorded,
+                                             const config::CasePlan& plan);
 
 // The eye view of one picture: `display_rgba` (what the microdisplay showed, RGBA, top row
 // first) carried into the camera's picture `camera_bgr` and added to it, as an optical
@@ -46,6 +57,8 @@ struct ReplayOptions {
   bool paced = false;                // wait out the recorded intervals (to a display)
   // The case frame point whose plane the eye view maps through (the plan's entry).
   Eigen::Vector3d plane_point_case = Eigen::Vector3d::Zero();
+  // The case's plan, for the guidance view of frames that recorded one; none: not drawn.
+  std::optional<config::CasePlan> plan;
   // When set, called with each picture drawn (recorded frame number, RGBA): for tests.
   std::function<void(uint64_t, const cv::Mat&)> on_picture;
 };

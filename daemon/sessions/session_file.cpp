@@ -201,11 +201,16 @@ void bind_frame(sqlite3_stmt* s, const FrameSample& f) {
   bind_vector(s, 27, f.tip_case_mm);
   bind_vector(s, 30, f.axis_case);
   if (f.guidance) {
+    // The figures are the tip's: none while it is not seen; the alarm is held then.
     const GuidanceSample& g = *f.guidance;
-    sqlite3_bind_double(s, 33, g.entry_offset_mm);
-    sqlite3_bind_double(s, 34, g.angle_deg);
-    sqlite3_bind_double(s, 35, g.depth_remaining_mm);
-    sqlite3_bind_double(s, 36, g.nerve_mm);
+    if (f.tip_case_mm) {
+      sqlite3_bind_double(s, 33, g.entry_offset_mm);
+      sqlite3_bind_double(s, 34, g.angle_deg);
+      sqlite3_bind_double(s, 35, g.depth_remaining_mm);
+      sqlite3_bind_double(s, 36, g.nerve_mm);
+    } else {
+      for (int k = 33; k <= 36; ++k) sqlite3_bind_null(s, k);
+    }
     sqlite3_bind_int(s, 37, g.alarm ? 1 : 0);
   } else {
     for (int k = 33; k <= 37; ++k) sqlite3_bind_null(s, k);
@@ -216,6 +221,7 @@ void bind_frame(sqlite3_stmt* s, const FrameSample& f) {
 struct Picture {
   uint64_t frame = 0;
   std::vector<unsigned char> jpeg;
+  std::function<std::vector<unsigned char>()> encode;  // when set, makes `jpeg` first
 };
 struct InfoValue {
   std::string key, value;
@@ -243,7 +249,9 @@ struct SessionWriter::Impl {
           bind_text(s, 3, e->kind);
           bind_text(s, 4, e->detail);
           insert_event->run("cannot write an event");
-        } else if (const auto* p = std::get_if<Picture>(&item)) {
+        } else if (auto* p = std::get_if<Picture>(&item)) {
+          if (p->encode) p->jpeg = p->encode();
+          if (p->jpeg.empty()) continue;  // the encoder could not: no picture of this frame
           sqlite3_stmt* s = insert_picture->get();
           sqlite3_bind_int64(s, 1, static_cast<sqlite3_int64>(p->frame));
           sqlite3_bind_blob(s, 2, p->jpeg.data(), static_cast<int>(p->jpeg.size()), SQLITE_STATIC);
@@ -393,7 +401,12 @@ bool SessionWriter::add(const SessionEvent& event) {
   return impl_->push(event);
 }
 bool SessionWriter::add_picture(uint64_t frame, std::vector<unsigned char> jpeg) {
-  return impl_->push(Picture{frame, std::move(jpeg)});
+  return impl_->push(Picture{frame, std::move(jpeg), {}});
+}
+
+bool SessionWriter::add_picture(uint64_t frame,
+                                std::function<std::vector<unsigned char>()> encode) {
+  return impl_->push(Picture{frame, {}, std::move(encode)});
 }
 bool SessionWriter::set_info(std::string_view key, std::string value) {
   return impl_->push(InfoValue{std::string(key), std::move(value)});
@@ -522,8 +535,8 @@ RecordedSession read_session(const std::filesystem::path& file) {
       f.tool.T_cam_body = column_pose(st, 19, db, f.frame);
       f.tip_case_mm = column_vector(st, 26);
       f.axis_case = column_vector(st, 29);
-      if (sqlite3_column_type(st, 32) != SQLITE_NULL) {
-        GuidanceSample g;
+      if (sqlite3_column_type(st, 36) != SQLITE_NULL) {
+        GuidanceSample g;  // NULL figures (the tip not seen) read as 0
         g.entry_offset_mm = sqlite3_column_double(st, 32);
         g.angle_deg = sqlite3_column_double(st, 33);
         g.depth_remaining_mm = sqlite3_column_double(st, 34);

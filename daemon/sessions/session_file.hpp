@@ -24,6 +24,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -79,6 +80,9 @@ class SessionWriter {
   bool add(const FrameSample& frame);
   bool add(const SessionEvent& event);
   bool add_picture(uint64_t frame, std::vector<unsigned char> jpeg);
+  // The picture is made by `encode` on the writer's thread (a JPEG encoder takes a few
+  // ms, which the frame loop must not wait for); an empty result writes no picture.
+  bool add_picture(uint64_t frame, std::function<std::vector<unsigned char>()> encode);
   bool set_info(std::string_view key, std::string value);
 
   // Waits until everything queued so far is written (or the recording stopped).

@@ -29,7 +29,10 @@ struct BodySample {
   std::optional<Eigen::Matrix4d> T_cam_body;
 };
 
-// The live guidance figures of a frame, as the display showed them.
+// The live guidance of a frame, as the display showed it; set in every frame of a case
+// with a plan and a tool. The figures are those of the frame's tip (FrameSample::
+// tip_case_mm) and mean nothing without it (the file holds NULL there); `alarm` is
+// guidance::NerveAlarm's state, which a frame without the tip leaves as it was.
 struct GuidanceSample {
   double entry_offset_mm = 0;
   double angle_deg = 0;

@@ -76,21 +76,24 @@ TEST(SessionRecording, ASessionUnderTheStateDirectoryKeepsFramesAndEveryNthPictu
     file = recording->file();
     EXPECT_EQ(file.parent_path(), dir / "sessions");
     const cv::Mat gray(48, 64, CV_8UC1, cv::Scalar(90));
+    // Numbered by the recording: a frame loop started again counts from 0 again.
     for (uint64_t n = 0; n < 10; ++n) {
       sessions::FrameSample s;
-      s.frame = n;
+      s.frame = n % 5;
       s.t_capture_us = static_cast<int64_t>(n) * 1000;
       recording->frame(s, gray);
+      if (n == 4) recording->event(4500, "press", "brightness up");
     }
-    recording->event(5000, 5, "press", "brightness up");
   }
   const sessions::RecordedSession s = sessions::read_session(file);
   EXPECT_EQ(s.frames.size(), 10u);
   EXPECT_EQ(s.picture_frames, (std::vector<uint64_t>{0, 4, 8}));
   EXPECT_EQ(s.info_value("trainee"), "ben");
   EXPECT_EQ(s.info_value("case_name"), "Example");
+  for (uint64_t n = 0; n < s.frames.size(); ++n) EXPECT_EQ(s.frames[n].frame, n);
   ASSERT_EQ(s.events.size(), 1u);
   EXPECT_EQ(s.events[0].detail, "brightness up");
+  EXPECT_EQ(s.events[0].frame, 5u);
   EXPECT_NE(log.str().find("recording to " + file.string() + " (trainee ben)"), std::string::npos)
       << log.str();
 }
