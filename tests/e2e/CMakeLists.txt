@@ -17,6 +17,10 @@ ostd_e2e_test(test_e2e 600 test_cli.cpp ostd_opencv nlohmann_json::nlohmann_json
 ostd_e2e_test(test_render_cli 300 test_render_cli.cpp ostd_model ostd_opencv)
 # A session recorded by ostd run, drawn again by ostd replay, and its eye view.
 ostd_e2e_test(test_session_cli 600 test_session_cli.cpp ostd_sessions ostd_opencv)
+# Issue 13 end to end: the tip calibrated, a scripted drilling recorded, its report and
+# replay against the script's figures.
+ostd_e2e_test(test_drilling_session 600 test_drilling_session.cpp ostd_sessions ostd_opencv
+  nlohmann_json::nlohmann_json)
 # Hot reload of the calibration in a running `ostd run` (started in the background).
 ostd_e2e_test(test_hot_reload 300 test_hot_reload.cpp ostd_opencv)
 # Issue 9's damaged inputs through the command line: refused by name, never a crash or hang.
