@@ -42,7 +42,7 @@ FUZZ_TARGETS ?=
 FUZZ_SEED    ?=
 ASAN_BUILD   ?= build-asan
 
-.PHONY: all build deps deps-backports deps-fuzz test test-asan fuzz run bench example-ct lint \
+.PHONY: all build deps deps-backports deps-fuzz test test-asan fuzz run drilling bench example-ct lint \
         format clean deb deb-arm64 test-arm64 vm-deps vm-test image-deps image image-qemu-amd64 \
         image-rpi4 image-test
 
@@ -222,6 +222,32 @@ run: deps
 	$(MAKE) --no-print-directory build
 	$(OSTD) run --config $(CONFIG) $(if $(FRAMES),--frames $(FRAMES)) --png $(PNG)
 	@echo "make run: the microdisplay picture is $(PNG)"
+
+# A simulated drilling session from start to end (issue 13): the handpiece's tip
+# calibrated on the simulated pivot, the example case drilled off its plan on the
+# simulated camera and recorded, then the instructor's report and the replays, all in
+# $(DRILLING). The session goes to $(DRILLING)/sessions as on the box to
+# $STATE_DIRECTORY/sessions.
+DRILLING := $(abspath $(BUILD)/drilling)
+drilling: deps
+	$(MAKE) --no-print-directory build
+	$(OSTD) calibrate tool --config config/tools/pivot-sim.toml --input sim:
+	rm -rf $(DRILLING) && mkdir -p $(DRILLING)
+	STATE_DIRECTORY=$(DRILLING) $(OSTD) run --config config/tools/drilling-sim.toml \
+	  --png $(DRILLING)/display.png
+	session=$$(ls $(DRILLING)/sessions/*.sqlite) && \
+	$(OSTD) report $$session --config config/tools/drilling-sim.toml --out $(DRILLING)/report.pdf && \
+	$(OSTD) report $$session --config config/tools/drilling-sim.toml --out $(DRILLING)/report.png && \
+	$(OSTD) replay $$session --config config/tools/drilling-sim.toml --video $(DRILLING)/replay.avi && \
+	$(OSTD) replay $$session --config config/tools/drilling-sim.toml --eye-view \
+	  --video $(DRILLING)/eye-view.avi && \
+	$(OSTD) replay $$session --config config/tools/drilling-sim.toml --png $(DRILLING)/frames \
+	  --every 15 && \
+	$(OSTD) replay $$session --config config/tools/drilling-sim.toml --eye-view \
+	  --png $(DRILLING)/eye-frames --every 15
+	@echo "make drilling: the report is $(DRILLING)/report.pdf (.png, .json, .csv), the replays" \
+	  "$(DRILLING)/replay.avi and eye-view.avi, every 15th picture of each in" \
+	  "$(DRILLING)/frames and eye-frames"
 
 # The example jaw's CT, written as a DICOM series by tests/generators/make_example_ct, with
 # the example case around it (case.toml) and a config that runs it (ostd.toml).

@@ -1,5 +1,6 @@
 #include "daemon/control/control_protocol.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <exception>
 
@@ -15,7 +16,7 @@ nlohmann::json dispatch(const nlohmann::json& request, ControlHandler& handler) 
   if (!request.is_object()) return error_reply("expected a JSON object like {\"cmd\":\"status\"}");
   const auto cmd_it = request.find("cmd");
   if (cmd_it == request.end() || !cmd_it->is_string())
-    return error_reply("missing \"cmd\": expected one of status, brightness, reload, recalibrate");
+    return error_reply("missing \"cmd\": expected one of status, brightness, reload, recalibrate, trainee");
   const std::string cmd = cmd_it->get<std::string>();
   if (cmd == "status") return handler.status();
   if (cmd == "reload") return handler.reload();
@@ -27,6 +28,20 @@ nlohmann::json dispatch(const nlohmann::json& request, ControlHandler& handler) 
           "recalibrate: \"action\" must be \"start\", \"confirm\" or \"cancel\", got " +
           action->dump());
     return handler.recalibrate(action->get<std::string>());
+  }
+  if (cmd == "trainee") {
+    const auto name = request.find("name");
+    if (name == request.end() || !name->is_string())
+      return error_reply("trainee: expected \"name\", a string of 1 to " +
+                         std::to_string(kMaxTraineeBytes) + " characters");
+    const std::string n = name->get<std::string>();
+    const bool printable = std::none_of(n.begin(), n.end(), [](char c) {
+      return static_cast<unsigned char>(c) < 0x20 || c == 0x7f;
+    });
+    if (n.empty() || n.size() > kMaxTraineeBytes || !printable)
+      return error_reply("trainee: \"name\" must be 1 to " + std::to_string(kMaxTraineeBytes) +
+                         " printable characters, got " + name->dump());
+    return handler.set_trainee(n);
   }
   if (cmd == "brightness") {
     const auto value = request.find("value");
@@ -46,7 +61,7 @@ nlohmann::json dispatch(const nlohmann::json& request, ControlHandler& handler) 
     return handler.step_brightness(step->get<int>());
   }
   return error_reply("unknown cmd \"" + cmd +
-                     "\": expected one of status, brightness, reload, recalibrate");
+                     "\": expected one of status, brightness, reload, recalibrate, trainee");
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 //   {"cmd":"reload"}                      → {"ok":true,"config":"…"} or {"ok":false,"error":"…"}
 //   {"cmd":"recalibrate"}                 → {"ok":true,"message":"recalibration started: …"}
 //   {"cmd":"recalibrate","action":"start"|"confirm"|"cancel"}  → {"ok":…,"message"|"error":…}
+//   {"cmd":"trainee","name":"Ida"}        → {"ok":true,"message":"recording to …"}
 // Anything else gets {"ok":false,"error":"<what was wrong>"}; a bad request never
 // disturbs the daemon.
 #include <string>
@@ -28,7 +29,13 @@ class ControlHandler {
   // The guided recalibration: "start", "confirm" (the target in view, as a short press
   // of the button) or "cancel" (already checked to be one of them).
   virtual nlohmann::json recalibrate(const std::string& action) = 0;
+  // Who trains from now on: the session being recorded ends and a new one starts with
+  // this trainee (1 to kMaxTraineeBytes printable characters, already checked).
+  virtual nlohmann::json set_trainee(const std::string& name) = 0;
 };
+
+// The longest trainee name or id taken.
+constexpr std::size_t kMaxTraineeBytes = 64;
 
 // Longest request line taken; a longer one is refused unread.
 constexpr std::size_t kMaxRequestBytes = 4096;

@@ -26,7 +26,7 @@ void print_status(const nlohmann::json& s) {
 }
 
 int ostdctl_main(int argc, char** argv) {
-  CLI::App app{"ostdctl — ask the running ostd daemon: status, brightness, reload, recalibrate"};
+  CLI::App app{"ostdctl — ask the running ostd daemon: status, brightness, reload, recalibrate, trainee"};
   std::string socket = "/run/ostd/control.sock";
   bool json = false;
   app.add_option("--socket", socket, "The daemon's control socket")->capture_default_str();
@@ -46,6 +46,10 @@ int ostdctl_main(int argc, char** argv) {
       "short press of the button), or cancel it");
   recalibrate->add_option("ACTION", recalibrate_action, "start (the default), confirm or cancel")
       ->check(CLI::IsMember({"start", "confirm", "cancel"}));
+  std::string trainee;
+  CLI::App* trainee_command = app.add_subcommand(
+      "trainee", "Who trains from now on: the session being recorded ends, a new one starts");
+  trainee_command->add_option("NAME", trainee, "The trainee's name or id")->required();
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -56,6 +60,7 @@ int ostdctl_main(int argc, char** argv) {
   if (*status) request = {{"cmd", "status"}};
   if (*reload) request = {{"cmd", "reload"}};
   if (*recalibrate) request = {{"cmd", "recalibrate"}, {"action", recalibrate_action}};
+  if (*trainee_command) request = {{"cmd", "trainee"}, {"name", trainee}};
   if (*brightness) {
     if (level == "up" || level == "down") {
       request = {{"cmd", "brightness"}, {"step", level == "up" ? 1 : -1}};

@@ -36,13 +36,15 @@ double DeviceControls::poll(int64_t now_us) {
         case Action::kBrightnessDown: {
           const bool up = actions_[static_cast<size_t>(press.button)] == Action::kBrightnessUp;
           brightness_.step(up ? 1 : -1);
-          log_ << "ostd: button brightness " << (up ? "up" : "down") << " (" << kind
-               << " press): " << brightness_.describe() << std::endl;
+          presses_.push_back(std::string("brightness ") + (up ? "up" : "down") + " (" + kind +
+                             " press): " + brightness_.describe());
+          log_ << "ostd: button " << presses_.back() << std::endl;
           break;
         }
         case Action::kRecalibrate:
           recalibrate_presses_.push_back(press.kind);
-          log_ << "ostd: button recalibrate (" << kind << " press)" << std::endl;
+          presses_.push_back(std::string("recalibrate (") + kind + " press)");
+          log_ << "ostd: button " << presses_.back() << std::endl;
           break;
       }
     }
@@ -53,6 +55,12 @@ double DeviceControls::poll(int64_t now_us) {
 std::vector<PressKind> DeviceControls::take_recalibrate_presses() {
   std::vector<PressKind> presses;
   presses.swap(recalibrate_presses_);
+  return presses;
+}
+
+std::vector<std::string> DeviceControls::take_presses() {
+  std::vector<std::string> presses;
+  presses.swap(presses_);
   return presses;
 }
 

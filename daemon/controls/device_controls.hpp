@@ -26,6 +26,9 @@ class DeviceControls {
   double poll(int64_t now_us);
   // The presses of recalibrate since the last call, oldest first.
   std::vector<PressKind> take_recalibrate_presses();
+  // Every press since the last call, as the journal told it: "brightness down (short
+  // press): brightness 9/10 on …", "recalibrate (long press)"; for the session's events.
+  std::vector<std::string> take_presses();
 
   const Brightness& brightness() const { return brightness_; }
   Brightness& brightness() { return brightness_; }
@@ -39,6 +42,7 @@ class DeviceControls {
   std::unique_ptr<GpioButtons> buttons_;
   std::vector<Action> actions_;  // per button of buttons_
   std::vector<PressKind> recalibrate_presses_;
+  std::vector<std::string> presses_;
 };
 
 }  // namespace ostd::controls

@@ -69,10 +69,15 @@ DaemonPipeline::DaemonPipeline(const Session& session, std::ostream& log)
       renderer(*display, session.scene, session.volume),
       log(log) {
   if (!session.volume_summary.empty()) log << "ostd: " << session.volume_summary << std::endl;
-  recording = SessionRecording::start(session.config.session, session_info(session), log);
+  start_recording(session, log);
   drill_guide = make_drill_guide(session, log);
   if (drill_guide && drill_guide->plan() != nullptr)
     alarm = controls::open_alarm_output(session.config.alarm, log);
+}
+
+void DaemonPipeline::start_recording(const Session& session, std::ostream& to) {
+  recording.reset();  // the session being recorded ends first: its file is complete
+  recording = SessionRecording::start(session.config.session, session_info(session), to);
 }
 
 LoopOptions loop_options(const config::Config& cfg, DaemonPipeline& pipeline,
@@ -91,9 +96,12 @@ LoopOptions loop_options(const config::Config& cfg, DaemonPipeline& pipeline,
   // 70 % of the camera's frame period.
   options.scan_budget_us = 0.7e6 / cfg.camera.fps;
   options.poll_devices = [&pipeline] {
-    const double intensity = pipeline.devices.poll(monotonic_us());
+    const int64_t now = monotonic_us();
+    const double intensity = pipeline.devices.poll(now);
     for (const controls::PressKind press : pipeline.devices.take_recalibrate_presses())
       pipeline.recalibrator.button(press);
+    for (std::string& press : pipeline.devices.take_presses())
+      if (pipeline.recording) pipeline.recording->event(now, "press", std::move(press));
     return intensity;
   };
   options.recalibration_guide = &pipeline.recalibrator;

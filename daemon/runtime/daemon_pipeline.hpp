@@ -30,6 +30,11 @@ namespace ostd::runtime {
 struct DaemonPipeline {
   DaemonPipeline(const Session& session, std::ostream& log);
 
+  // Ends the session being recorded, if any, and starts a new one of `session` (its
+  // session.trainee: a new trainee is a new session); says on `to` where, or why not.
+  // Between frame loops only: the loop's frames go to `recording`.
+  void start_recording(const Session& session, std::ostream& to);
+
   std::optional<capture::SimTool> sim_tool;  // what the simulated camera renders of the tool
 
   CalibrationReloader reloader;

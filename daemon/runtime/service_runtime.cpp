@@ -10,6 +10,7 @@
 #include <ctime>
 #include <fstream>
 #include <iostream>
+#include <sstream>
 #include <streambuf>
 #include <thread>
 #include <utility>
@@ -135,6 +136,7 @@ struct ServiceRuntime::State : control::ControlHandler {
     config_resolved = ec ? s.config.file : resolved;
     calibration_file = s.config.calibration_file;
     case_name = s.case_description.name;
+    config_trainee = s.config.session.trainee;
   }
 
   void remember_error(const std::string& line) {
@@ -181,6 +183,8 @@ struct ServiceRuntime::State : control::ControlHandler {
       s["config_resolved"] = config_resolved.string();
       s["config_version"] = config_version;
       s["case"] = case_name;
+      s["trainee"] = trainee ? *trainee : config_trainee;
+      s["session_file"] = session_file;
       s["calibration"] = calibration_file.string();
       s["uptime_s"] = (monotonic_us() - t_start_us) / 1000000;
       s["last_errors"] = nlohmann::json(errors);
@@ -250,8 +254,52 @@ struct ServiceRuntime::State : control::ControlHandler {
     if (!p.last.empty()) s["recalibration_last"] = p.last;
   }
 
-  void apply_overrides(config::Config& cfg) const {
+  // Who trains, over the socket: taken by the loop between two of its runs, which starts
+  // the new session and answers. Kept for the configs reloaded after it, too.
+  nlohmann::json set_trainee(const std::string& name) override {
+    std::unique_lock lock(mutex);
+    trainee = name;
+    const uint64_t ticket = ++trainee_requested;
+    interrupt.store(true);
+    if (!reloaded.wait_for(lock, kReloadTimeout, [&] { return trainee_answered >= ticket; }))
+      return control::error_reply("trainee: the frame loop did not start the new session in time");
+    return trainee_reply;
+  }
+
+  // On the loop's thread, between two runs of the frame loop: a trainee set over the
+  // socket ends the session being recorded and starts theirs.
+  void take_trainee(DaemonPipeline& pipeline) {
+    std::string name;
+    uint64_t ticket = 0;
+    {
+      std::lock_guard lock(mutex);
+      if (trainee_answered >= trainee_requested || !trainee) return;
+      name = *trainee;
+      ticket = trainee_requested;
+    }
+    session->config.session.trainee = name;
+    std::ostringstream said;
+    pipeline.start_recording(*session, said);
+    log_stream << said.str() << std::flush;
+    std::string text = said.str();
+    if (const size_t prefix = text.rfind("ostd: session: ", 0); prefix == 0) text.erase(0, 15);
+    while (!text.empty() && text.back() == '\n') text.pop_back();
+    const nlohmann::json reply =
+        pipeline.recording ? nlohmann::json{{"ok", true}, {"message", "trainee " + name + ": " + text}}
+                           : control::error_reply("trainee " + name + " noted, but " + text);
+    std::lock_guard lock(mutex);
+    session_file = pipeline.recording ? pipeline.recording->file().string() : std::string();
+    trainee_reply = reply;
+    trainee_answered = ticket;
+    reloaded.notify_all();
+  }
+
+  void apply_overrides(config::Config& cfg) {
     if (args.input) cfg.camera.source = *args.input;
+    {
+      std::lock_guard lock(mutex);
+      if (trainee) cfg.session.trainee = *trainee;
+    }
     if (args.frames) cfg.run.frames = *args.frames;
     if (args.png) cfg.display.png = *args.png;
   }
@@ -283,8 +331,12 @@ struct ServiceRuntime::State : control::ControlHandler {
   bool brightness_changed = false;  // set over the socket, not yet applied by the loop
   std::deque<std::string> errors;
   std::filesystem::path config_file, config_resolved, calibration_file;
-  std::string config_version, case_name;
+  std::string config_version, case_name, config_trainee;
   std::unique_ptr<Session> pending_session;
+  std::optional<std::string> trainee;  // set over the socket; over session.trainee
+  uint64_t trainee_requested = 0, trainee_answered = 0;
+  nlohmann::json trainee_reply;
+  std::string session_file;  // being recorded, as `ostdctl status` says
   // The running generation's, while its loop runs (the pipeline owns it).
   recalibration::GuidedSpaam* recalibrator = nullptr;
   uint64_t reload_requested = 0, reload_answered = 0;
@@ -392,6 +444,7 @@ LoopSummary ServiceRuntime::run(std::unique_ptr<DaemonPipeline>& pipeline,
     {
       std::lock_guard lock(st.mutex);
       st.recalibrator = &pipeline->recalibrator;
+      st.session_file = pipeline->recording ? pipeline->recording->file().string() : "";
     }
     const LoopSummary s =
         run_frame_loop(*pipeline->source, pipeline->tracker, st.session->calibration,
@@ -419,7 +472,8 @@ LoopSummary ServiceRuntime::run(std::unique_ptr<DaemonPipeline>& pipeline,
       next = std::move(st.pending_session);
       ticket = st.reload_requested;
     }
-    if (!next) continue;  // a brightness change: the next generation has it
+    st.take_trainee(*pipeline);
+    if (!next) continue;  // a brightness change or a trainee: the next generation has it
 
     st.notifier.reloading("reloading " + st.config_file.string());
     if (pipeline->recalibrator.progress().phase == recalibration::Phase::kAligning) {
@@ -473,6 +527,8 @@ LoopSummary ServiceRuntime::run(std::unique_ptr<DaemonPipeline>& pipeline,
     std::lock_guard lock(st.mutex);
     st.reload_reply = control::error_reply("the daemon is stopping");
     st.reload_answered = st.reload_requested;
+    st.trainee_reply = st.reload_reply;
+    st.trainee_answered = st.trainee_requested;
     st.reloaded.notify_all();
   }
   return total;

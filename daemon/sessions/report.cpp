@@ -46,7 +46,8 @@ SessionFigures session_figures(const RecordedSession& session) {
       continue;
     }
     const GuidanceSample& g = *s.guidance;
-    if (!f.closest_nerve_mm || g.nerve_mm < *f.closest_nerve_mm) {
+    // The figures are the tip's; a frame without it has only the alarm's state.
+    if (s.tip_case_mm && (!f.closest_nerve_mm || g.nerve_mm < *f.closest_nerve_mm)) {
       f.closest_nerve_mm = g.nerve_mm;
       f.closest_nerve_at_s = static_cast<double>(s.t_capture_us - t0) * 1e-6;
     }
@@ -71,7 +72,7 @@ Series guidance_series(const RecordedSession& session,
   const int64_t t0 = session.frames.front().t_capture_us;
   for (const FrameSample& f : session.frames) {
     s.t.push_back(static_cast<double>(f.t_capture_us - t0) * 1e-6);
-    s.v.push_back(f.guidance ? get(*f.guidance) : std::nan(""));
+    s.v.push_back(f.guidance && f.tip_case_mm ? get(*f.guidance) : std::nan(""));
   }
   return s;
 }
@@ -113,13 +114,16 @@ double nice_step(double range, int n) {
 }
 
 // A line plot of `s` in `box`, with a dashed horizontal line at `threshold` (and the
-// samples below it in red when `below_is_bad`).
+// samples below it in red when `below_is_bad`). The axis ends at `cap` at most, the
+// samples above it drawn along the top: what matters of a distance is how near it came.
 void plot(cairo_t* cr, const Box& box, const std::string& title, const Series& s, double t_end,
-          std::optional<double> threshold = std::nullopt, bool below_is_bad = false) {
+          std::optional<double> threshold = std::nullopt, bool below_is_bad = false,
+          double cap = INFINITY) {
   double lo = INFINITY, hi = -INFINITY;
   for (double v : s.v)
     if (std::isfinite(v)) lo = std::min(lo, v), hi = std::max(hi, v);
   if (threshold) lo = std::min(lo, *threshold), hi = std::max(hi, *threshold);
+  hi = std::min(hi, std::max(cap, lo + 1e-3));
   if (!std::isfinite(lo)) lo = 0, hi = 1;
   if (hi - lo < 1e-6) lo -= 0.5, hi += 0.5;
   const double step = nice_step(hi - lo, 4);
@@ -128,7 +132,9 @@ void plot(cairo_t* cr, const Box& box, const std::string& title, const Series& s
   const double left = box.x + 38, right = box.x + box.w - 6, top = box.y + 16,
                bottom = box.y + box.h - 16;
   const auto X = [&](double t) { return left + (right - left) * t / std::max(t_end, 1e-9); };
-  const auto Y = [&](double v) { return bottom - (bottom - top) * (v - lo) / (hi - lo); };
+  const auto Y = [&](double v) {
+    return bottom - (bottom - top) * (std::clamp(v, lo, hi) - lo) / (hi - lo);
+  };
 
   cairo_set_source_rgb(cr, 0, 0, 0);
   text(cr, box.x, box.y + 10, title, 9, true);
@@ -282,9 +288,13 @@ void draw_page(cairo_t* cr, const ReportInput& in) {
        guidance_series(session, [](const GuidanceSample& g) { return g.depth_remaining_mm; }),
        t_end, 0.0);
   y += h + 4;
-  plot(cr, {40, y, 515, h}, "Drill tip to the nerve (mm; dashed: the safety margin)",
+  // Up to five margins: the approach, not the handpiece's way in from the tray.
+  const double nerve_cap = 5 * in.safety_margin_mm;
+  plot(cr, {40, y, 515, h},
+       "Drill tip to the nerve (mm, up to " + fixed(nerve_cap, 0) +
+           "; dashed: the safety margin)",
        guidance_series(session, [](const GuidanceSample& g) { return g.nerve_mm; }), t_end,
-       in.safety_margin_mm, true);
+       in.safety_margin_mm, true, nerve_cap);
   y += h + 4;
   state_strip(cr, {40, y, 515, 48}, session, t_end);
 }
@@ -349,7 +359,9 @@ void write_figures(const ReportInput& in, const std::filesystem::path& out) {
     frames += std::to_string(s.frame) + "," +
               fixed(static_cast<double>(s.t_capture_us - t0) * 1e-6, 4) + "," +
               std::string(to_string(s.jaw.state)) + "," + std::string(to_string(s.tool.state));
-    if (s.guidance) {
+    if (s.guidance && !s.tip_case_mm) {
+      frames += std::string(",,,,,") + (s.guidance->alarm ? "1" : "0") + "\n";
+    } else if (s.guidance) {
       const GuidanceSample& g = *s.guidance;
       frames += "," + fixed(g.entry_offset_mm, 3) + "," + fixed(g.angle_deg, 3) + "," +
                 fixed(g.depth_remaining_mm, 3) + "," + fixed(g.nerve_mm, 3) + "," +

@@ -17,6 +17,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "daemon/sessions/session_file.hpp"
 #include "tests/e2e/ostd_process.hpp"
 
 namespace ostd::test {
@@ -193,6 +194,48 @@ TEST_F(ControlDaemon, ReloadAppliesAGoodConfigAndRefusesABrokenOne) {
   // Still drawing: the frame count goes on.
   const int frames = s["frames"];
   EXPECT_TRUE(eventually([&] { return status_of(socket)["frames"].get<int>() > frames; }));
+}
+
+TEST_F(ControlDaemon, ATraineeStartsTheirOwnSessionAndStaysAcrossAReload) {
+  // Nothing is recorded yet (no session.dir, no $STATE_DIRECTORY): the name is kept, and
+  // the reply says why there is no session.
+  Ctl r = ostdctl(socket, "trainee Ida");
+  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_NE(r.out.find("trainee Ida noted, but not recorded"), std::string::npos) << r.out;
+  EXPECT_EQ(status_of(socket)["trainee"], "Ida");
+
+  // With a sessions folder, the reloaded config records for the trainee set over the socket.
+  const fs::path sessions = dir / "sessions";
+  std::string recorded = config_text;
+  recorded.replace(recorded.find("dir = \"\""), 8, "dir = \"" + sessions.string() + "\"");
+  write_file(config, recorded);
+  r = ostdctl(socket, "reload");
+  ASSERT_EQ(r.status, 0) << r.out;
+  json s = status_of(socket);
+  EXPECT_EQ(s["trainee"], "Ida");
+  const std::string ida = s["session_file"];
+  EXPECT_EQ(fs::path(ida).parent_path(), sessions);
+  EXPECT_NE(ida.find("-Ida.sqlite"), std::string::npos) << ida;
+
+  // The next trainee: Ida's session ends, complete; Ben's starts.
+  const int frames = s["frames"];
+  ASSERT_TRUE(eventually([&] { return status_of(socket)["frames"].get<int>() > frames + 10; }));
+  r = ostdctl(socket, "trainee Ben");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("trainee Ben: recording to " + sessions.string()), std::string::npos)
+      << r.out;
+  s = status_of(socket);
+  EXPECT_EQ(s["trainee"], "Ben");
+  EXPECT_NE(s["session_file"].get<std::string>().find("-Ben.sqlite"), std::string::npos);
+  const sessions::RecordedSession first = sessions::read_session(ida);
+  EXPECT_EQ(first.info_value("trainee"), "Ida");
+  EXPECT_GT(first.frames.size(), 10u);
+  EXPECT_TRUE(first.info_value("ended_utc").has_value()) << "Ida's session was closed";
+
+  r = ostdctl(socket, "trainee \"\"");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.out.find("printable characters"), std::string::npos) << r.out;
+  EXPECT_EQ(status_of(socket)["trainee"], "Ben");
 }
 
 TEST_F(ControlDaemon, BadRequestsGetAnErrorAndTheDaemonGoesOn) {

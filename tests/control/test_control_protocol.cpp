@@ -28,6 +28,10 @@ class RecordingHandler : public ControlHandler {
     last_action = action;
     return called("recalibrate");
   }
+  json set_trainee(const std::string& name) override {
+    last_action = name;
+    return called("set_trainee");
+  }
 
   std::string last_call;
   std::string last_action;
@@ -66,10 +70,13 @@ TEST(ControlProtocol, DispatchesEachWellFormedRequest) {
   ask(R"({"cmd":"brightness","step":-1})", h);
   EXPECT_EQ(h.last_call, "step_brightness");
   EXPECT_EQ(h.last_steps, -1);
+  ask(R"({"cmd":"trainee","name":"Ida Nørgaard, group B"})", h);
+  EXPECT_EQ(h.last_call, "set_trainee");
+  EXPECT_EQ(h.last_action, "Ida Nørgaard, group B");
 }
 
 TEST(ControlProtocol, RefusesMalformedRequestsWithAReason) {
-  const std::pair<const char*, const char*> cases[] = {
+  const std::pair<std::string, const char*> cases[] = {
       {"not json at all", "not JSON"},
       {"[1,2]", "expected a JSON object"},
       {R"({"command":"status"})", "missing \"cmd\""},
@@ -84,6 +91,12 @@ TEST(ControlProtocol, RefusesMalformedRequestsWithAReason) {
       {R"({"cmd":"brightness","value":-0.1})", "from 0 to 1"},
       {R"({"cmd":"brightness","value":"bright"})", "must be a number"},
       {R"({"cmd":"brightness","step":3})", "must be 1 or -1, got 3"},
+      {R"({"cmd":"trainee"})", "expected \"name\""},
+      {R"({"cmd":"trainee","name":7})", "expected \"name\""},
+      {R"({"cmd":"trainee","name":""})", "1 to 64 printable characters, got \"\""},
+      {R"({"cmd":"trainee","name":"a\nb"})", "printable characters"},
+      {"{\"cmd\":\"trainee\",\"name\":\"" + std::string(65, 'x') + "\"}",
+       "1 to 64 printable characters"},
       {"{\"cmd\":\"\xff\xfe\"}", "not JSON"},  // not UTF-8
   };
   for (const auto& [request, expected] : cases) {

@@ -17,11 +17,13 @@ namespace ostd::sessions {
 namespace {
 
 // 10 s at 25 fps: the jaw lost in frames 25–37 (0.52 s), the drill in 50–74 (1.0 s), the nerve
-// distance falling 5 → 0.5 mm and back (V shape, lowest at 6 s), guidance only while
-// both are tracked.
+// distance falling 5 → 0.5 mm and back (V shape, lowest at 6 s). As the frame loop
+// records it: guidance in every frame, its figures and the tip only while both bodies
+// are tracked, the alarm held in between.
 RecordedSession made_session(double margin) {
   RecordedSession s;
   s.file = "made.sqlite";
+  bool alarm = false;
   for (int i = 0; i < 250; ++i) {
     FrameSample f;
     f.frame = static_cast<uint64_t>(i);
@@ -29,15 +31,18 @@ RecordedSession made_session(double margin) {
     const double t = i * 0.04;
     f.jaw.state = i >= 25 && i <= 37 ? BodyState::kLost : BodyState::kTracking;
     f.tool.state = i >= 50 && i <= 74 ? BodyState::kLost : BodyState::kTracking;
+    GuidanceSample g;
     if (f.jaw.state == BodyState::kTracking && f.tool.state == BodyState::kTracking) {
-      GuidanceSample g;
       g.nerve_mm = 0.5 + std::abs(t - 6.0) * 1.125;
-      g.alarm = g.nerve_mm < margin;
+      alarm = g.nerve_mm < margin;
       g.entry_offset_mm = 0.1 * t;
       g.angle_deg = 5;
       g.depth_remaining_mm = 10 - t;
-      f.guidance = g;
+      f.tip_case_mm = Eigen::Vector3d(0, 0, 10 - t);
+      f.axis_case = -Eigen::Vector3d::UnitZ();
     }
+    g.alarm = alarm;
+    f.guidance = g;
     s.frames.push_back(f);
   }
   return s;
@@ -60,9 +65,23 @@ TEST(Report, FiguresComeFromTheFrames) {
 
 TEST(Report, AGapInTheGuidanceEndsAnAlarm) {
   RecordedSession s = made_session(2.0);
-  s.frames[150].guidance.reset();  // t = 6.0: the drill not seen for a frame
+  s.frames[150].guidance.reset();  // t = 6.0: no guidance at all (the camera down)
   const SessionFigures f = session_figures(s);
   EXPECT_EQ(f.alarms, 2);
+}
+
+TEST(Report, ADrillNotSeenKeepsTheAlarmAndGivesNoDistance) {
+  RecordedSession s = made_session(2.0);
+  // t = 6.0: the drill not seen for a frame inside the margin: its figures read 0 (NULL
+  // in the file) and are not the closest approach; the alarm it holds is the same one.
+  s.frames[150].tip_case_mm.reset();
+  s.frames[150].axis_case.reset();
+  s.frames[150].guidance->nerve_mm = 0;
+  const SessionFigures f = session_figures(s);
+  EXPECT_EQ(f.alarms, 1);
+  ASSERT_TRUE(f.closest_nerve_mm.has_value());
+  EXPECT_NEAR(*f.closest_nerve_mm, 0.5 + 0.04 * 1.125, 1e-9);
+  EXPECT_NEAR(f.within_margin_s, 67 * 0.04, 1e-9);
 }
 
 TEST(Report, ThePageAndTheFiguresAreWritten) {

@@ -50,6 +50,9 @@ FrameSample sample(uint64_t n, std::mt19937& rng) {
     f.tip_case_mm = Eigen::Vector3d(1.5 * n, -2.0, 20.0 - 0.1 * n);
     f.axis_case = Eigen::Vector3d(0, 0.6, -0.8);
     f.guidance = GuidanceSample{0.25 * n, 5.0, 10.0 - n, 3.0 - 0.1 * n, n > 20};
+  } else if (n % 3 == 0) {
+    // The tip not seen: no figures, the alarm as it was held.
+    f.guidance = GuidanceSample{0, 0, 0, 0, n > 20};
   }
   f.brightness = 0.1 * static_cast<double>(n % 10);
   return f;
@@ -102,7 +105,7 @@ TEST(SessionFile, WhatIsWrittenIsReadBack) {
     expect_pose_near(b.tool.T_cam_body, a.tool.T_cam_body, a.frame);
     ASSERT_EQ(b.tip_case_mm.has_value(), a.tip_case_mm.has_value());
     ASSERT_EQ(b.guidance.has_value(), a.guidance.has_value());
-    if (a.guidance) {
+    if (a.guidance && a.tip_case_mm) {
       EXPECT_EQ(*b.tip_case_mm, *a.tip_case_mm);
       EXPECT_EQ(*b.axis_case, *a.axis_case);
       EXPECT_EQ(b.guidance->nerve_mm, a.guidance->nerve_mm);
@@ -140,7 +143,9 @@ TEST(SessionFile, AnotherToolReadsTheDocumentedTables) {
                            "frame = 2').fetchone()\n"
                            "t, = db.execute(\"SELECT value FROM info WHERE key = "
                            "'trainee'\").fetchone()\n"
-                           "print(n, '%.9f' % x, st, t)\n";
+                           "h, = db.execute('SELECT count(*) FROM frames WHERE alarm IS NOT "
+                           "NULL AND entry_offset_mm IS NULL').fetchone()\n"
+                           "print(n, '%.9f' % x, st, t, h)\n";
   const std::string cmd = "python3 " + script + " " + file.string();
   FILE* p = popen(cmd.c_str(), "r");
   ASSERT_NE(p, nullptr);
@@ -149,7 +154,8 @@ TEST(SessionFile, AnotherToolReadsTheDocumentedTables) {
   EXPECT_EQ(pclose(p), 0);
   char x[64];
   std::snprintf(x, sizeof x, "%.9f", (*f2.jaw.T_cam_body)(0, 3));
-  EXPECT_EQ(std::string(line), "10 " + std::string(x) + " tracking ben\n");
+  // Frames 3 and 9 held the alarm without the tip: NULL figures.
+  EXPECT_EQ(std::string(line), "10 " + std::string(x) + " tracking ben 2\n");
 }
 
 TEST(SessionFile, ACapReachedStopsTheRecordingAndKeepsWhatWasWritten) {

@@ -10,5 +10,5 @@ add_executable(test_vm_devices
   test_vm_alarm.cpp)
 target_link_libraries(test_vm_devices PRIVATE
   ostd_vm_support ostd_capture ostd_overlay ostd_tracking ostd_calibration ostd_exposure ostd_controls
-  ostd_e2e_process ostd_wearer_model nlohmann_json::nlohmann_json PkgConfig::LIBCAMERA GTest::gtest_main)
+  ostd_sessions ostd_e2e_process ostd_wearer_model nlohmann_json::nlohmann_json PkgConfig::LIBCAMERA GTest::gtest_main)
 add_dependencies(test_vm_devices ostd)

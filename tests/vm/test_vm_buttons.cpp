@@ -24,6 +24,7 @@
 #include "daemon/common/clock.hpp"
 #include "daemon/common/error.hpp"
 #include "daemon/controls/gpio_buttons.hpp"
+#include "daemon/sessions/session_file.hpp"
 #include "tests/e2e/ostd_process.hpp"
 #include "tests/vm/gpio_sim.hpp"
 #include "tests/vm/guest_support.hpp"
@@ -210,7 +211,10 @@ TEST_F(DaemonButtons, APressStepsTheBacklightDownToItsRegisterAndTheLevelSurvive
 }
 
 TEST_F(DaemonButtons, WithoutABacklightAPressDimsTheOverlay) {
-  const fs::path cfg = config("none");
+  fs::path cfg = config("none");
+  // Recorded: the press is one of the session's events.
+  test::write_file(cfg, test::read_file(cfg) + "[session]\ndir = \"" +
+                            (dir_ / "sessions").string() + "\"\n");
   test::BackgroundOstd ostd({"run", "--config", cfg.string()}, dir_ / "stderr.txt");
   size_t at = ostd.wait_for_stderr("ostd: [0-9.]+ fps", 180);
   ASSERT_NE(at, std::string::npos) << ostd.err();
@@ -225,6 +229,18 @@ TEST_F(DaemonButtons, WithoutABacklightAPressDimsTheOverlay) {
   const double after = picture_sum();
   EXPECT_NEAR(after / before, 0.9, 0.02);
   EXPECT_EQ(ostd.terminate(60), 0) << ostd.err();
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(dir_ / "sessions")) files.push_back(e.path());
+  ASSERT_EQ(files.size(), 1u);
+  const sessions::RecordedSession session = sessions::read_session(files.front());
+  std::vector<std::string> presses;
+  for (const sessions::SessionEvent& e : session.events)
+    if (e.kind == "press") presses.push_back(e.detail);
+  ASSERT_EQ(presses.size(), 1u);
+  EXPECT_EQ(presses[0].rfind(
+                "brightness down (short press): brightness 9/10 on the overlay's intensity", 0),
+            0u)
+      << presses[0];
 }
 
 }  // namespace
