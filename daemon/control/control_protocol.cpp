@@ -16,7 +16,8 @@ nlohmann::json dispatch(const nlohmann::json& request, ControlHandler& handler) 
   if (!request.is_object()) return error_reply("expected a JSON object like {\"cmd\":\"status\"}");
   const auto cmd_it = request.find("cmd");
   if (cmd_it == request.end() || !cmd_it->is_string())
-    return error_reply("missing \"cmd\": expected one of status, brightness, reload, recalibrate, trainee");
+    return error_reply(
+        "missing \"cmd\": expected one of status, brightness, reload, recalibrate, trainee");
   const std::string cmd = cmd_it->get<std::string>();
   if (cmd == "status") return handler.status();
   if (cmd == "reload") return handler.reload();

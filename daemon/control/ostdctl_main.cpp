@@ -26,7 +26,8 @@ void print_status(const nlohmann::json& s) {
 }
 
 int ostdctl_main(int argc, char** argv) {
-  CLI::App app{"ostdctl — ask the running ostd daemon: status, brightness, reload, recalibrate, trainee"};
+  CLI::App app{
+      "ostdctl — ask the running ostd daemon: status, brightness, reload, recalibrate, trainee"};
   std::string socket = "/run/ostd/control.sock";
   bool json = false;
   app.add_option("--socket", socket, "The daemon's control socket")->capture_default_str();

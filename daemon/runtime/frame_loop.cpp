@@ -67,10 +67,11 @@ struct IntervalCounts {
   uint64_t tracked = 0;
   uint64_t low_confidence = 0;
   uint64_t rejected = 0;
+  uint64_t tool_tracked = 0;
 };
 
 void print_status(std::ostream& out, double interval_s, const IntervalCounts& n, uint64_t dropped,
-                  Stages& stages) {
+                  Stages& stages, bool has_tool) {
   const char* state = "lost";
   if (n.tracked > 0) state = n.low_confidence * 2 > n.tracked ? "low confidence" : "tracking";
   char line[512];
@@ -87,7 +88,10 @@ void print_status(std::ostream& out, double interval_s, const IntervalCounts& n,
       ms(stages.pose.percentile(0.5)), ms(stages.filter.percentile(0.5)),
       ms(stages.render.percentile(0.5)), ms(stages.present.percentile(0.5)),
       static_cast<unsigned long long>(dropped));
-  out << line << std::endl;
+  out << line;
+  // The handpiece's share after the rest, so that a reader of the older line still reads it.
+  if (has_tool) out << " | tool " << n.tool_tracked << "/" << n.frames;
+  out << std::endl;
 }
 
 // What the display says while the camera is down: the reason in capitals on the first
@@ -361,6 +365,7 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
                                                  : sessions::BodyState::kTracking;
       sample.tool.T_cam_body = tool_tracked.T_cam_marker;
       ++summary.tool_tracked;
+      ++interval.tool_tracked;
     }
     const config::CasePlan* plan = nullptr;
     if (options.drill_guide != nullptr) {
@@ -441,7 +446,7 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     const int64_t now = monotonic_us();
     if (options.status != nullptr && now - t_status >= status_period_us) {
       print_status(*options.status, static_cast<double>(now - t_status) / 1e6, interval,
-                   source.dropped(), stages);
+                   source.dropped(), stages, tracker->has_tool());
       stages.clear();
       interval = {};
       t_status = now;

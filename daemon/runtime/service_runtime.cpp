@@ -285,8 +285,9 @@ struct ServiceRuntime::State : control::ControlHandler {
     if (const size_t prefix = text.rfind("ostd: session: ", 0); prefix == 0) text.erase(0, 15);
     while (!text.empty() && text.back() == '\n') text.pop_back();
     const nlohmann::json reply =
-        pipeline.recording ? nlohmann::json{{"ok", true}, {"message", "trainee " + name + ": " + text}}
-                           : control::error_reply("trainee " + name + " noted, but " + text);
+        pipeline.recording
+            ? nlohmann::json{{"ok", true}, {"message", "trainee " + name + ": " + text}}
+            : control::error_reply("trainee " + name + " noted, but " + text);
     std::lock_guard lock(mutex);
     session_file = pipeline.recording ? pipeline.recording->file().string() : std::string();
     trainee_reply = reply;

@@ -176,7 +176,8 @@ ReplaySummary replay_session(const RecordedSession& session, const model::Calibr
     previous_t = frame.t_capture_us;
     previous_wall = std::chrono::steady_clock::now();
 
-    renderer.draw(recorded_draw_params(frame, calibration, options.plan ? &*options.plan : nullptr));
+    renderer.draw(
+        recorded_draw_params(frame, calibration, options.plan ? &*options.plan : nullptr));
     display.present();
     ++summary.drawn;
     if (options.png_dir.empty() && options.video.empty() && !options.on_picture) continue;

@@ -291,8 +291,7 @@ void draw_page(cairo_t* cr, const ReportInput& in) {
   // Up to five margins: the approach, not the handpiece's way in from the tray.
   const double nerve_cap = 5 * in.safety_margin_mm;
   plot(cr, {40, y, 515, h},
-       "Drill tip to the nerve (mm, up to " + fixed(nerve_cap, 0) +
-           "; dashed: the safety margin)",
+       "Drill tip to the nerve (mm, up to " + fixed(nerve_cap, 0) + "; dashed: the safety margin)",
        guidance_series(session, [](const GuidanceSample& g) { return g.nerve_mm; }), t_end,
        in.safety_margin_mm, true, nerve_cap);
   y += h + 4;

@@ -4,15 +4,21 @@
 #include <benchmark/benchmark.h>
 
 #include <array>
+#include <chrono>
 #include <filesystem>
 #include <memory>
 #include <random>
+#include <sstream>
+#include <thread>
+
+#include <unistd.h>
 
 #include "daemon/bench/sim_frames.hpp"
 #include "daemon/capture/frame_source.hpp"
 #include "daemon/guidance/guidance.hpp"
 #include "daemon/model/calibration.hpp"
 #include "daemon/runtime/session.hpp"
+#include "daemon/runtime/session_recording.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
 #include "daemon/tracking/pose_filter.hpp"
 #include "overlay/display.hpp"
@@ -215,6 +221,69 @@ void BM_PoseFilterUpdate(benchmark::State& state) {
       static_cast<double>(state.iterations());
 }
 BENCHMARK(BM_PoseFilterUpdate);
+
+// What recording a session costs the frame loop per frame: the frame's record queued,
+// and every state.range(0)th frame a copy of the 640×480 camera picture handed to the
+// writer's thread, which encodes and writes it meanwhile. Frames come at 30 fps, as from
+// the camera (the time between them is not counted): 300 frames, 10 s, into a session
+// file under /tmp. "writer kept up" is 1 when the recording did not stop (its queue never
+// overflowed); "% of frame" is the cost against the 33.3 ms of a frame.
+void BM_SessionRecordingFrame(benchmark::State& state) {
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("ostd-bench-sessions-" + std::to_string(getpid()));
+  std::filesystem::remove_all(dir);
+  config::SessionConfig config;
+  config.dir = dir;
+  config.picture_every = static_cast<int>(state.range(0));
+  config.max_mb = 4000;
+  config.keep_mb = 4000;
+  std::ostringstream log;
+  std::unique_ptr<runtime::SessionRecording> recording =
+      runtime::SessionRecording::start(config, {{"case_name", "bench"}}, log);
+  if (!recording) {
+    state.SkipWithError(log.str().c_str());
+    return;
+  }
+  const config::Config cfg = shipped_config();
+  const capture::Frame picture =
+      *capture::open_source("sim:", cfg.camera, cfg.sim, cfg.tracking)->next();
+  sessions::FrameSample sample;
+  sample.jaw.state = sessions::BodyState::kTracking;
+  sample.jaw.T_cam_body = Eigen::Matrix4d::Identity();
+  sample.T_cam_case_drawn = Eigen::Matrix4d::Identity();
+  sample.tool.state = sessions::BodyState::kTracking;
+  sample.tool.T_cam_body = Eigen::Matrix4d::Identity();
+  sample.tip_case_mm = Eigen::Vector3d(17, -45, 20);
+  sample.axis_case = -Eigen::Vector3d::UnitZ();
+  sample.guidance = sessions::GuidanceSample{0.5, 4.0, 3.0, 2.5, false};
+  int64_t t_us = 0;
+  double spent_s = 0;
+  auto next = std::chrono::steady_clock::now();
+  for (auto _ : state) {
+    t_us += 33333;
+    sample.t_capture_us = t_us;
+    sample.t_present_us = t_us + 8000;
+    const auto start = std::chrono::steady_clock::now();
+    recording->frame(sample, picture.gray);
+    const double s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    state.SetIterationTime(s);
+    spent_s += s;
+    next += std::chrono::microseconds(33333);
+    std::this_thread::sleep_until(next);
+  }
+  state.counters["writer kept up"] = recording->problem().empty() ? 1 : 0;
+  state.counters["% of frame"] =
+      100.0 * spent_s / static_cast<double>(state.iterations()) / 0.033333;
+  recording.reset();  // the writer's last batch and the end time
+  std::filesystem::remove_all(dir);
+}
+BENCHMARK(BM_SessionRecordingFrame)
+    ->Arg(30)
+    ->Arg(1)
+    ->Iterations(300)
+    ->UseManualTime()
+    ->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 

@@ -56,6 +56,21 @@ TEST(ShippedConfig, ParsesWithoutProblems) {
   EXPECT_TRUE(parsed.value.has_value());
 }
 
+// The tool's two demonstration configs (`make drilling`) parse too, with their scripts.
+TEST(ShippedConfig, TheToolsDemonstrationConfigsParse) {
+  const Parsed<Config> pivot = parse_config_file(kSourceDir / "config/tools/pivot-sim.toml");
+  EXPECT_EQ(messages(pivot.problems), std::vector<std::string>{});
+  ASSERT_TRUE(pivot.value.has_value());
+  EXPECT_EQ(pivot.value->sim.path, "pivot");
+  const Parsed<Config> drilling = parse_config_file(kSourceDir / "config/tools/drilling-sim.toml");
+  EXPECT_EQ(messages(drilling.problems), std::vector<std::string>{});
+  ASSERT_TRUE(drilling.value.has_value());
+  EXPECT_EQ(drilling.value->sim.path, "drilling");
+  EXPECT_EQ(drilling.value->sim.drill_tilt_deg, 5.0);
+  EXPECT_EQ(drilling.value->tool.calibration, pivot.value->tool.calibration)
+      << "the drilling uses the tip the pivot stored";
+}
+
 TEST(ShippedConfig, EqualsTheStructDefaults) {
   const Parsed<Config> parsed = parse_config_file(kShippedConfig);
   ASSERT_TRUE(parsed.value.has_value());

@@ -32,9 +32,9 @@ constexpr double kPi = 3.14159265358979323846;
 // The script (see the config below) and the example plan's numbers.
 constexpr double kEntryOffsetMm = 1.0;
 constexpr double kTiltDeg = 5.0;
-constexpr double kDrillDepthMm = 10.7;      // along the drilled axis
-constexpr double kPlannedDepthMm = 10.0;    // |apex − entry| of config/cases/example
-constexpr double kSafetyMarginMm = 2.0;     // its plan's safety_margin_mm
+constexpr double kDrillDepthMm = 10.7;    // along the drilled axis
+constexpr double kPlannedDepthMm = 10.0;  // |apex − entry| of config/cases/example
+constexpr double kSafetyMarginMm = 2.0;   // its plan's safety_margin_mm
 // The hole's depth error is its depth along the planned axis less the planned one.
 const double kDepthErrorMm = kDrillDepthMm * std::cos(kTiltDeg * kPi / 180) - kPlannedDepthMm;
 
@@ -43,11 +43,10 @@ class DrillingSession : public ::testing::Test {
   void SetUp() override {
     dir_ = make_temp_dir(::testing::UnitTest::GetInstance()->current_test_info()->name());
     const fs::path c = source_config_dir();
-    const std::string common =
-        "calibration = \"" + (c / "calibration/paper-device.yaml").string() + "\"\ncase = \"" +
-        (c / "cases/example/case.toml").string() + "\"\n[tool]\nfile = \"" +
-        (c / "tools/handpiece.toml").string() + "\"\ncalibration = \"" +
-        (dir_ / "tip.toml").string() + "\"\n";
+    const std::string common = "calibration = \"" + (c / "calibration/paper-device.yaml").string() +
+                               "\"\ncase = \"" + (c / "cases/example/case.toml").string() +
+                               "\"\n[tool]\nfile = \"" + (c / "tools/handpiece.toml").string() +
+                               "\"\ncalibration = \"" + (dir_ / "tip.toml").string() + "\"\n";
     pivot_ = dir_ / "pivot.toml";
     write_file(pivot_, common + "[sim]\npath = \"pivot\"\n");
     drilling_ = dir_ / "drilling.toml";
@@ -68,7 +67,7 @@ class DrillingSession : public ::testing::Test {
   }
 
   static cv::Mat bgr(const fs::path& png) {
-    const cv::Mat picture = cv::imread(png.string(), cv::IMREAD_UNCHANGED);
+    cv::Mat picture = cv::imread(png.string(), cv::IMREAD_UNCHANGED);
     if (picture.empty() || picture.channels() != 4) return picture;
     cv::Mat out;
     cv::cvtColor(picture, out, cv::COLOR_BGRA2BGR);
@@ -83,8 +82,8 @@ TEST_F(DrillingSession, TheReportAndTheReplayRecoverTheScriptedDrilling) {
       run_ostd({"calibrate", "tool", "--config", pivot_.string(), "--input", "sim:"}, 300);
   ASSERT_EQ(calibrated.status, 0) << calibrated.out << calibrated.err;
 
-  const ProcessResult run = run_ostd(
-      {"run", "--config", drilling_.string(), "--png", (dir_ / "last.png").string()}, 300);
+  const ProcessResult run =
+      run_ostd({"run", "--config", drilling_.string(), "--png", (dir_ / "last.png").string()}, 300);
   ASSERT_EQ(run.status, 0) << run.err;
   EXPECT_NE(run.err.find("guidance by the plan of"), std::string::npos) << run.err;
   ASSERT_EQ(sessions().size(), 1u);
@@ -135,8 +134,7 @@ TEST_F(DrillingSession, TheReportAndTheReplayRecoverTheScriptedDrilling) {
   // The report, against the script's figures.
   const fs::path report = dir_ / "report.png";
   const ProcessResult reported = run_ostd(
-      {"report", session.string(), "--config", drilling_.string(), "--out", report.string()},
-      300);
+      {"report", session.string(), "--config", drilling_.string(), "--out", report.string()}, 300);
   ASSERT_EQ(reported.status, 0) << reported.err;
   const nlohmann::json j = nlohmann::json::parse(read_file(dir_ / "report.json"));
   ASSERT_TRUE(j.contains("hole")) << j.dump(2);
@@ -153,10 +151,10 @@ TEST_F(DrillingSession, TheReportAndTheReplayRecoverTheScriptedDrilling) {
   EXPECT_NEAR(static_cast<double>(page.rows) / page.cols, 297.0 / 210.0, 0.01) << "A4 portrait";
 
   // The replay draws the run's last picture again, its guidance view included.
-  const ProcessResult replay = run_ostd({"replay", session.string(), "--config",
-                                         drilling_.string(), "--png", (dir_ / "replay").string(),
-                                         "--from", std::to_string(recorded.frames.size() - 1)},
-                                        300);
+  const ProcessResult replay =
+      run_ostd({"replay", session.string(), "--config", drilling_.string(), "--png",
+                (dir_ / "replay").string(), "--from", std::to_string(recorded.frames.size() - 1)},
+               300);
   ASSERT_EQ(replay.status, 0) << replay.err;
   char name[32];
   std::snprintf(name, sizeof name, "frame_%06zu.png", recorded.frames.size() - 1);
@@ -179,10 +177,10 @@ TEST_F(DrillingSession, TheReportAndTheReplayRecoverTheScriptedDrilling) {
   ASSERT_EQ(short_run.frames.size(), inside + 1);
   ASSERT_TRUE(short_run.frames.back().guidance.has_value());
   EXPECT_TRUE(short_run.frames.back().guidance->alarm);
-  const ProcessResult replay_alarm = run_ostd(
-      {"replay", second.string(), "--config", drilling_.string(), "--png",
-       (dir_ / "replay-alarm").string(), "--from", std::to_string(inside)},
-      300);
+  const ProcessResult replay_alarm =
+      run_ostd({"replay", second.string(), "--config", drilling_.string(), "--png",
+                (dir_ / "replay-alarm").string(), "--from", std::to_string(inside)},
+               300);
   ASSERT_EQ(replay_alarm.status, 0) << replay_alarm.err;
   std::snprintf(name, sizeof name, "frame_%06llu.png", static_cast<unsigned long long>(inside));
   const cv::Mat alarm_live = bgr(dir_ / "alarm.png"),

@@ -78,7 +78,7 @@ class HotReload : public ::testing::Test {
     write_file(calibration_, paper_);
     png_ = dir_ / "display.png";
     // A marker held still, so that the picture changes only when the calibration does; looped,
-  // because the static path is 255 frames (4 s) and a loaded machine takes longer than that.
+    // because the static path is 255 frames (4 s) and a loaded machine takes longer than that.
     config_ = dir_ / "ostd.toml";
     write_file(config_, "calibration = \"" + calibration_.string() + "\"\n" + "case = \"" +
                             (source_config_dir() / "cases/example/case.toml").string() +

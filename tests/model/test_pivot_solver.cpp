@@ -91,6 +91,7 @@ TEST(PivotSolver, RecoversTheTipWithinItsBoundFromNoisyPoses) {
 TEST(PivotSolver, RefusesASwingAboutOneAxisOnly) {
   // Turned about the drilling axis alone (and a little across): the tip is unknown along it.
   std::vector<Eigen::Matrix4d> poses;
+  poses.reserve(60);
   for (int i = 0; i < 60; ++i) poses.push_back(swung(1.0 * (i % 2), 0, -40 + 80.0 * i / 59));
   const PivotResult r = solve_pivot(poses, {});
   EXPECT_FALSE(r.ok());

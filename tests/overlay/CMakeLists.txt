@@ -9,7 +9,7 @@ add_executable(test_overlay
   test_volume_render.cpp
   test_guidance_view.cpp)
 # The guidance view's picture of the example case takes its figures from daemon/guidance.
-target_link_libraries(test_overlay PRIVATE ostd_overlay ostd_guidance ostd_config tomlplusplus::tomlplusplus
+target_link_libraries(test_overlay PRIVATE ostd_overlay ostd_guidance ostd_session_replay ostd_config tomlplusplus::tomlplusplus
   GTest::gtest_main)
 target_compile_definitions(test_overlay PRIVATE
   OSTD_SOURCE_DIR="${OSTD_SOURCE_DIR}"

@@ -15,6 +15,7 @@
 
 #include "daemon/config/case_parser.hpp"
 #include "daemon/guidance/guidance.hpp"
+#include "daemon/sessions/replay.hpp"
 #include "overlay/display.hpp"
 #include "overlay/renderer.hpp"
 #include "tests/overlay/overlay_test_support.hpp"
@@ -326,20 +327,26 @@ TEST(GuidanceExample, TheExampleCaseWithADrillOffItsPlan) {
   EXPECT_NEAR(f.depth_remaining_mm, 10 - 8.3, 1e-9);
   EXPECT_EQ(f.band, guidance::Band::kAmber) << f.nerve_distance_mm;
 
-  // guidance::Figures → overlay::GuidanceView, field by field.
-  GuidanceView view;
-  view.tip_mm = drill.tip_mm;
-  view.direction = drill.direction;
-  view.plan_axis = -Vector3d::UnitZ();
-  view.planned_depth_mm = 10;
-  view.lateral_offset_mm = f.lateral_offset_mm;
-  view.tilt = f.tilt;
-  view.angle_deg = f.angle_deg;
-  view.depth_mm = f.depth_mm;
-  view.depth_remaining_mm = f.depth_remaining_mm;
-  view.nerve_distance_mm = f.nerve_distance_mm;
-  view.band = static_cast<GuidanceBand>(f.band);
-  view.alarm = f.within_margin;
+  // The view as the frame loop makes it: from the frame's record of the tip, its axis and
+  // the figures (sessions::recorded_guidance_view), and so as a replay makes it again.
+  sessions::FrameSample sample;
+  sample.tip_case_mm = drill.tip_mm;
+  sample.axis_case = drill.direction;
+  sample.guidance =
+      sessions::GuidanceSample{f.entry_offset_mm, f.angle_deg, f.depth_remaining_mm,
+                               f.nerve_distance_mm, f.within_margin};
+  const GuidanceView view = sessions::recorded_guidance_view(sample, *sample.guidance, plan);
+  EXPECT_TRUE(view.tool_seen);
+  EXPECT_NEAR((view.lateral_offset_mm - f.lateral_offset_mm).norm(), 0, 1e-12);
+  EXPECT_NEAR((view.tilt - f.tilt).norm(), 0, 1e-12);
+  EXPECT_NEAR((view.plan_axis + Vector3d::UnitZ()).norm(), 0, 1e-12);
+  EXPECT_NEAR(view.planned_depth_mm, 10, 1e-12);
+  EXPECT_EQ(view.angle_deg, f.angle_deg);
+  EXPECT_EQ(view.depth_mm, f.depth_mm);
+  EXPECT_EQ(view.depth_remaining_mm, f.depth_remaining_mm);
+  EXPECT_EQ(view.nerve_distance_mm, f.nerve_distance_mm);
+  EXPECT_EQ(view.band, static_cast<GuidanceBand>(f.band));
+  EXPECT_EQ(view.alarm, f.within_margin);
 
   const Vector3d jaw_centre(0, -50, 12);
   const test::Matrix34d P = test::look_at(

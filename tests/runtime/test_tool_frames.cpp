@@ -18,8 +18,8 @@
 #include "daemon/commands/calibrate_tool_command.hpp"
 #include "daemon/config/tool_parser.hpp"
 #include "daemon/model/transform.hpp"
-#include "daemon/runtime/frame_loop.hpp"
 #include "daemon/runtime/drill_guide.hpp"
+#include "daemon/runtime/frame_loop.hpp"
 #include "daemon/tracking/marker_tracker.hpp"
 #include "overlay/display.hpp"
 #include "overlay/renderer.hpp"
@@ -110,8 +110,8 @@ TEST(ToolFrames, EveryFrameHandsOutTheJawTheToolAndTheTip) {
     // The drilled axis is the script's: the plan tilted by 5°.
     worst_axis_deg = std::max(
         worst_axis_deg, std::acos(std::clamp(s.axis_case->dot(script.axis), -1.0, 1.0)) * kDeg);
-    EXPECT_NEAR(std::acos(std::clamp(s.axis_case->dot(script.planned_axis), -1.0, 1.0)) * kDeg,
-                5.0, 1.5);
+    EXPECT_NEAR(std::acos(std::clamp(s.axis_case->dot(script.planned_axis), -1.0, 1.0)) * kDeg, 5.0,
+                1.5);
     // Held at the bottom: the tip where the script put it.
     const double at = static_cast<double>(s.frame) / 68.0;
     if (at > capture::DrillingScript::kDrilled + 0.02 && at < capture::DrillingScript::kHeld)

@@ -72,7 +72,8 @@ TEST(ToolOnPhotographs, BothBodiesAndThePivotFromWarpedPrints) {
   cv::Mat a, b, frame;
   for (int i = 0; i < kFrames; ++i) {
     // Two turns round a cone of 20°, then of 10°, turning about the axis by ±8°.
-    const double phi = 4 * std::numbers::pi * (i % (kFrames / 2)) / (kFrames / 2);
+    const double phi =
+        4 * std::numbers::pi * static_cast<double>(i % (kFrames / 2)) / (kFrames / 2.0);
     const double cone = (i < kFrames / 2 ? 20.0 : 10.0) * kRad;
     const Eigen::Matrix3d R_jaw_tool =
         Eigen::AngleAxisd(cone, Eigen::Vector3d(std::cos(phi), std::sin(phi), 0))

@@ -213,8 +213,8 @@ TEST_F(DaemonButtons, APressStepsTheBacklightDownToItsRegisterAndTheLevelSurvive
 TEST_F(DaemonButtons, WithoutABacklightAPressDimsTheOverlay) {
   fs::path cfg = config("none");
   // Recorded: the press is one of the session's events.
-  test::write_file(cfg, test::read_file(cfg) + "[session]\ndir = \"" +
-                            (dir_ / "sessions").string() + "\"\n");
+  test::write_file(
+      cfg, test::read_file(cfg) + "[session]\ndir = \"" + (dir_ / "sessions").string() + "\"\n");
   test::BackgroundOstd ostd({"run", "--config", cfg.string()}, dir_ / "stderr.txt");
   size_t at = ostd.wait_for_stderr("ostd: [0-9.]+ fps", 180);
   ASSERT_NE(at, std::string::npos) << ostd.err();
