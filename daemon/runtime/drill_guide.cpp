@@ -41,6 +41,12 @@ guidance::NerveAlarm::Change DrillGuide::update(sessions::FrameSample& sample,
   return change;
 }
 
+guidance::NerveAlarm::Change DrillGuide::camera_down() {
+  if (!alarm_.active()) return guidance::NerveAlarm::Change::kNone;
+  alarm_.reset();
+  return guidance::NerveAlarm::Change::kCleared;
+}
+
 std::optional<DrillGuide> make_drill_guide(const Session& session, std::ostream& log) {
   if (!session.tool) return std::nullopt;
   log << "ostd: tool \"" << session.tool->name << "\" (" << session.tool->markers.size()

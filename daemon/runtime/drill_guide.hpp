@@ -40,6 +40,11 @@ class DrillGuide {
                                       const Eigen::Matrix4d* T_cam_case,
                                       const Eigen::Matrix4d* T_cam_tool);
 
+  // A picture without a camera frame: nothing is known of the tip, and the alarm is
+  // cleared rather than held (the display says NO CAMERA, the buzzer stops) until a
+  // frame sees the tip again. Returns the alarm's change.
+  guidance::NerveAlarm::Change camera_down();
+
   const config::CasePlan* plan() const { return plan_ ? &*plan_ : nullptr; }
   bool alarm_active() const { return alarm_.active(); }
   bool has_tip() const { return tip_.has_value(); }

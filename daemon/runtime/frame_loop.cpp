@@ -234,6 +234,7 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
                     options.scan_budget_us);
   }
   std::string output_problem;  // the display's, as last told to the journal
+  std::string down_message;    // while the camera is down: what the display says
   display.make_current();
   while (!stop.load(std::memory_order_relaxed)) {
     if (options.frames > 0 && summary.frames >= static_cast<uint64_t>(options.frames)) break;
@@ -272,10 +273,27 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
     if (frame->down) {
       // No picture: the camera is down and its source is opening it again. The display
       // says why instead of showing nothing, and nothing of the case is drawn.
-      overlay::DrawParams down;
-      down.state = overlay::TrackingState::kNoCamera;
-      down.brightness = brightness;
+      sessions::FrameSample sample;
+      sample.frame = summary.frames + summary.no_camera;
+      sample.t_capture_us = monotonic_us();
+      sample.jaw.state = sessions::BodyState::kNoCamera;
+      sample.tool.state = sessions::BodyState::kNoCamera;
+      sample.brightness = brightness;
+      // Drawn from the record and the message, as a replay draws it from the record and
+      // the message's event.
+      overlay::DrawParams down = sessions::recorded_draw_params(sample, calibration);
       down.message = no_camera_text(*frame->down);
+      if (down.message != down_message) {
+        if (options.on_event)
+          options.on_event({sample.t_capture_us, sample.frame, "no-camera", down.message});
+        down_message = down.message;
+      }
+      if (options.drill_guide != nullptr &&
+          options.drill_guide->camera_down() == guidance::NerveAlarm::Change::kCleared &&
+          options.on_event) {
+        options.on_event({sample.t_capture_us, sample.frame, "alarm-off",
+                          "no camera: where the tip is is not known"});
+      }
       if (options.recalibration_guide != nullptr) {
         // A confirmation now has no frame to be resolved with: it is refused.
         recalibration::Observation none;
@@ -287,13 +305,7 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
       const int64_t t_down_shown = display.present();
       note_output(display, options.status, output_problem);
       if (options.on_frame) {
-        sessions::FrameSample sample;
-        sample.frame = summary.frames + summary.no_camera;
-        sample.t_capture_us = monotonic_us();
         sample.t_present_us = output_problem.empty() ? t_down_shown : 0;
-        sample.jaw.state = sessions::BodyState::kNoCamera;
-        sample.tool.state = sessions::BodyState::kNoCamera;
-        sample.brightness = brightness;
         options.on_frame(sample, nullptr);
       }
       ++summary.no_camera;
@@ -311,6 +323,12 @@ LoopSummary run_frame_loop(capture::FrameSource& source, tracking::MarkerTracker
       continue;
     }
     stages.wait.add(monotonic_us() - t_wait);
+    if (!down_message.empty()) {
+      if (options.on_event)
+        options.on_event({frame->t_capture_us, summary.frames + summary.no_camera, "camera",
+                          "the camera is back: " + source_name});
+      down_message.clear();
+    }
 
     // A frame of another size than the calibration's is never tracked; the journal hears
     // of it when the size changes, not every frame.

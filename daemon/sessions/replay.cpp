@@ -165,7 +165,17 @@ ReplaySummary replay_session(const RecordedSession& session, const model::Calibr
   int64_t previous_t = 0;
   auto previous_wall = std::chrono::steady_clock::now();
   uint64_t index = 0;
+  // What the display said while the camera was down: the newest "no-camera" event's text,
+  // until a "camera" event; events are in time order, each before its frame.
+  std::size_t next_event = 0;
+  std::string down_message;
   for (const FrameSample& frame : session.frames) {
+    for (; next_event < session.events.size() && session.events[next_event].frame <= frame.frame;
+         ++next_event) {
+      const SessionEvent& e = session.events[next_event];
+      if (e.kind == "no-camera") down_message = e.detail;
+      if (e.kind == "camera") down_message.clear();
+    }
     if (options.from && frame.frame < *options.from) continue;
     if (options.to && frame.frame > *options.to) break;
     if (index++ % static_cast<uint64_t>(every) != 0) continue;
@@ -176,8 +186,10 @@ ReplaySummary replay_session(const RecordedSession& session, const model::Calibr
     previous_t = frame.t_capture_us;
     previous_wall = std::chrono::steady_clock::now();
 
-    renderer.draw(
-        recorded_draw_params(frame, calibration, options.plan ? &*options.plan : nullptr));
+    overlay::DrawParams params =
+        recorded_draw_params(frame, calibration, options.plan ? &*options.plan : nullptr);
+    if (frame.jaw.state == BodyState::kNoCamera) params.message = down_message;
+    renderer.draw(params);
     display.present();
     ++summary.drawn;
     if (options.png_dir.empty() && options.video.empty() && !options.on_picture) continue;

@@ -15,3 +15,11 @@ target_link_libraries(test_tool_frames PRIVATE ostd_commands ostd_runtime GTest:
 target_compile_definitions(test_tool_frames PRIVATE OSTD_SOURCE_DIR="${OSTD_SOURCE_DIR}")
 gtest_discover_tests(test_tool_frames TEST_PREFIX "runtime." DISCOVERY_TIMEOUT 30
   PROPERTIES TIMEOUT 300)
+
+# Every picture of the frame loop drawn again by the replay from its record: the guidance
+# view, and the camera down inside the nerve's margin.
+add_executable(test_replay_frames test_replay_frames.cpp)
+target_link_libraries(test_replay_frames PRIVATE ostd_runtime GTest::gtest_main)
+target_compile_definitions(test_replay_frames PRIVATE OSTD_SOURCE_DIR="${OSTD_SOURCE_DIR}")
+gtest_discover_tests(test_replay_frames TEST_PREFIX "runtime." DISCOVERY_TIMEOUT 30
+  PROPERTIES TIMEOUT 300)
