@@ -149,8 +149,11 @@ TEST_F(HotReload, ANewCalibrationIsTakenAndABadOneRefusedWhileTheDaemonKeepsRunn
   EXPECT_LT(kept, before / 2) << "the refused files changed the picture";
 
   // 5. Written in place (IN_CLOSE_WRITE rather than a rename), with other intrinsics: the
-  // tracker is rebuilt for them and tracking goes on.
-  write_file(calibration_, replaced(paper_, "520.7812, -0.1944", "530.25, -0.1944"));
+  // tracker is rebuilt for them and tracking goes on. Both focal lengths grow by 1.8 %, which
+  // the simulated camera's picture explains as the marker 1.8 % further away; fx alone would
+  // make its square a rectangle, which the outline check rightly doubts.
+  write_file(calibration_, replaced(replaced(paper_, "520.7812, -0.1944", "530.25, -0.1944"),
+                                    "520.6107", "530.0764"));
   at = ostd.wait_for_stderr("ostd: calibration reloaded from " + file, kTimeoutS, at);
   ASSERT_NE(at, std::string::npos) << ostd.err();
   at = ostd.wait_for_stderr("ostd: [0-9.]+ fps \\| tracking [1-9][0-9]*/", kTimeoutS, at);
