@@ -72,7 +72,10 @@ Eigen::Matrix4d measured_pose(const Intrinsics& K, const Eigen::Matrix4d& T_trut
   for (const Eigen::Vector3d& p : target) {
     const Eigen::Vector2d uv = project(K, T_truth, p);
     object.emplace_back(p.x(), p.y(), p.z());
-    image.emplace_back(uv.x() + noise(rng), uv.y() + noise(rng));
+    // One statement per draw: see random_marker_pose.
+    const double dv = noise(rng);
+    const double du = noise(rng);
+    image.emplace_back(uv.x() + du, uv.y() + dv);
   }
   const cv::Matx33d camera(K.fx, 0, K.cx, 0, K.fy, K.cy, 0, 0, 1);
   cv::Vec3d rvec, tvec;
@@ -90,14 +93,30 @@ Eigen::Matrix4d measured_pose(const Intrinsics& K, const Eigen::Matrix4d& T_trut
 // A marker facing the camera (its z towards it) 300–450 mm away, tilted up to ±20°,
 // placed so that both cameras see it: the camera sits 121 mm to the left of the eye
 // (x_eye ≈ x_cam − 121), so the marker is to the camera's right.
+//
+// Every random number is drawn in a statement of its own, in a fixed order. C++ leaves
+// the order in which a call's arguments are evaluated unspecified, and GCC evaluates
+// them right to left on amd64 and left to right on arm64: with the draws inside the
+// arguments (`Eigen::Vector3d(x(rng), y(rng), z(rng))`) the same seed made other scenes
+// on arm64, in which one good pair of RejectsOutlierPairs lay 1.69° off (the limit on
+// that data: 0.88°), a tail pair of the kind the solver drops by design (about 3 %,
+// EyeCameraSolverOptions). The order here is the one amd64 used, so the figures measured
+// there hold; arm64 now makes the same poses to within about 1e-10 (its fused
+// multiply-adds), far below every margin of these tests.
 Eigen::Matrix4d random_marker_pose(std::mt19937& rng) {
   std::uniform_real_distribution<double> tilt(-20.0 * kDeg, 20.0 * kDeg);
   std::uniform_real_distribution<double> x(50.0, 130.0), y(-50.0, 50.0), z(300.0, 450.0);
   const Eigen::Matrix3d facing = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
-  const Eigen::Matrix3d R = rotation(tilt(rng), Eigen::Vector3d::UnitX()) *
-                            rotation(tilt(rng), Eigen::Vector3d::UnitY()) *
-                            rotation(tilt(rng), Eigen::Vector3d::UnitZ()) * facing;
-  return make_rigid(R, Eigen::Vector3d(x(rng), y(rng), z(rng)));
+  const double about_z = tilt(rng);
+  const double about_y = tilt(rng);
+  const double about_x = tilt(rng);
+  const Eigen::Matrix3d R = rotation(about_x, Eigen::Vector3d::UnitX()) *
+                            rotation(about_y, Eigen::Vector3d::UnitY()) *
+                            rotation(about_z, Eigen::Vector3d::UnitZ()) * facing;
+  const double pz = z(rng);
+  const double py = y(rng);
+  const double px = x(rng);
+  return make_rigid(R, Eigen::Vector3d(px, py, pz));
 }
 
 std::vector<EyeCameraPair> simulate_pairs(int count, const std::vector<Eigen::Vector3d>& target,
@@ -177,7 +196,11 @@ TEST(EyeCameraSolver, ABoardTargetGivesATighterResult) {
 // Wrong pairs — the eye's view of one moment matched with the camera's view of another
 // (a file-name mismatch), a pose with its translation 40 mm off (a misdetection) and an
 // eye pose turned by 15° (the flipped solution of the planar ambiguity) — are rejected,
-// and the result stays as good as without them; a plain mean is dragged off.
+// and the result stays as good as without them; a plain mean is dragged off. With seed 5
+// the margins are wide on every architecture (the data is the same: random_marker_pose):
+// the 30 good pairs deviate by at most 0.93° and 0.63 mm, under the solver's limits of
+// 1.39° (median + 5 robust σ) and 2 mm (the floor); the wrong ones by at least 14.7° or
+// 39.9 mm.
 TEST(EyeCameraSolver, RejectsOutlierPairs) {
   std::vector<EyeCameraPair> pairs = simulate_pairs(30, board_corners(), 0.2, 5);
   const std::size_t first_bad = pairs.size();
