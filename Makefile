@@ -141,11 +141,12 @@ deb-arm64: image-deps
 # The unit tests cross-built for arm64 in $(ARM64_BUILD) and run by ctest under qemu-user
 # (firmware/README.md): ARM64_TARGETS and ARM64_TESTS choose them; the service and push
 # tests (a systemd container and an sshd, as root on the host) are never run there: the
-# amd64 make test runs them.
+# amd64 make test runs them. As make test, ctest runs $(JOBS) test programs at once: each
+# is one emulated process, so the machine's cores are used instead of one.
 test-arm64: image-deps
 	OSTD_CROSS_CACHE=$(CROSS_CACHE) OSTD_BACKPORTS='$(BACKPORTS)' JOBS=$(JOBS) \
 	  OSTD_ARM64_TARGETS='$(ARM64_TARGETS)' \
-	  OSTD_CTEST_ARGS="--timeout 1500 $(if $(ARM64_TESTS),-R '$(ARM64_TESTS)') -E '^(service|push)\.|_NOT_BUILT$$'" \
+	  OSTD_CTEST_ARGS="-j $(JOBS) --timeout 1500 $(if $(ARM64_TESTS),-R '$(ARM64_TESTS)') -E '^(service|push)\.|_NOT_BUILT$$'" \
 	  firmware/cross-arm64.sh test $(ARM64_BUILD)
 
 # Builds the qemu-amd64 image with a key of its own and checks the booted box from the
