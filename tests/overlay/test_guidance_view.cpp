@@ -332,9 +332,8 @@ TEST(GuidanceExample, TheExampleCaseWithADrillOffItsPlan) {
   sessions::FrameSample sample;
   sample.tip_case_mm = drill.tip_mm;
   sample.axis_case = drill.direction;
-  sample.guidance =
-      sessions::GuidanceSample{f.entry_offset_mm, f.angle_deg, f.depth_remaining_mm,
-                               f.nerve_distance_mm, f.within_margin};
+  sample.guidance = sessions::GuidanceSample{f.entry_offset_mm, f.angle_deg, f.depth_remaining_mm,
+                                             f.nerve_distance_mm, f.within_margin};
   const GuidanceView view = sessions::recorded_guidance_view(sample, *sample.guidance, plan);
   EXPECT_TRUE(view.tool_seen);
   EXPECT_NEAR((view.lateral_offset_mm - f.lateral_offset_mm).norm(), 0, 1e-12);
