@@ -2,6 +2,7 @@
 // one marker detection feeding a pose of each, either lost alone; and the pivot
 // calibration on the simulated camera's swinging handpiece, against the tip it was
 // rendered with.
+#include <array>
 #include <cmath>
 #include <numbers>
 #include <optional>
@@ -25,14 +26,17 @@ namespace {
 
 const std::filesystem::path kSourceDir = OSTD_SOURCE_DIR;
 
-model::Intrinsics table1() {
-  model::Intrinsics k;
-  k.fx = 520.7812;
-  k.fy = 520.6107;
-  k.cx = 330.9274;
-  k.cy = 237.5057;
-  k.skew = -0.1944;
-  return k;
+// The simulated camera's own intrinsics (by default the paper's Table 1), so that the
+// tracker sees the frames through the camera that made them.
+model::Intrinsics camera_of(const config::SimConfig& sim) {
+  const std::array<double, 5>& k = sim.intrinsics;  // fx, skew, cx, fy, cy
+  model::Intrinsics in;
+  in.fx = k[0];
+  in.skew = k[1];
+  in.cx = k[2];
+  in.fy = k[3];
+  in.cy = k[4];
+  return in;
 }
 
 config::Tool shipped_tool() {
@@ -58,8 +62,8 @@ struct Rig {
   config::TrackingConfig tracking;  // DICT_4X4_50, the jaw's marker 0, 50 mm
   capture::SimTool tool;
   MarkerTracker tracker() const {
-    return MarkerTracker(tracking, table1(), model::Distortion{}, tracker_options(tracking), {},
-                         tool.markers);
+    return MarkerTracker(tracking, camera_of(sim), model::Distortion{}, tracker_options(tracking),
+                         {}, tool.markers);
   }
 };
 
