@@ -6,11 +6,13 @@
 # systems (read with debugfs). Prints "N passed, M failed"; exits 1 on a failure.
 #
 #   firmware/check-rpi4-image.sh IMAGE
+#
+# OSTD_KEEP_CHECK=1 keeps the extracted partitions and listings for a look at a failure.
 set -euo pipefail
 [ $# -eq 1 ] || { echo "usage: $0 IMAGE" >&2; exit 2; }
 image=$1; src=$(cd "$(dirname "$0")/.." && pwd)
 t=$(mktemp -d /tmp/ostd-rpi4-check.XXXXXX)
-trap 'rm -rf "$t"' EXIT
+if [ -n "${OSTD_KEEP_CHECK:-}" ]; then echo "check-rpi4-image: keeping $t"; else trap 'rm -rf "$t"' EXIT; fi
 # shellcheck source=firmware/checks.sh
 source "$(dirname "$0")/checks.sh"
 
@@ -45,8 +47,11 @@ check "the initramfs can be listed" test -s "$t/initrd.list"
 for m in sdhci-iproc ext4 usb-storage; do
   check "the initramfs holds $m" grep -q "/$m\.ko" "$t/initrd.list"
 done
+# MODULES=most's net class would add every Ethernet driver, the Pi's own (bcmgenet) and
+# the USB and PCI ones among them. The few under drivers/net that are there (cnic, cxgb3,
+# cxgb4, qed) come as dependencies of the scsi class's iSCSI offload drivers.
 check "and no network-root drivers (MODULES=most's net class left out)" \
-  bash -c "! grep -q '/kernel/drivers/net/ethernet/' '$t/initrd.list'"
+  bash -c "! grep -Eq '/(bcmgenet|r8169|e1000e|igb|smsc95xx|lan78xx|ax88179_178a)\.ko' '$t/initrd.list'"
 mtype -i "$t/boot.fat" ::config.txt >"$t/config.txt"
 mtype -i "$t/boot.fat" ::cmdline.txt >"$t/cmdline.txt"
 check "config.txt boots the arm64 kernel" has "$t/config.txt" "^arm_64bit=1"
@@ -75,7 +80,11 @@ check "raspi-firmware's config keeps the root by label on kernel upgrades" \
   has "$t/raspi-firmware" "^ROOTPART=LABEL=RASPIROOT"
 e2 root "ls /etc/ssh" >"$t/ssh.list"
 check "the image has no SSH host keys (the first boot makes them)" bash -c "! grep -q ssh_host_ '$t/ssh.list'"
-check "the machine id is left for the first boot" test "$(e2 root 'cat /etc/machine-id')" = uninitialized
+# Empty, as mmdebstrap leaves it and machine-id(5) advises for an image: systemd makes one
+# at boot and mounts it over the read-only file; ostd-firstboot commits it.
+e2 root "stat /etc/machine-id" >"$t/machine-id.stat"
+check "the machine id is left for the first boot (an empty /etc/machine-id)" \
+  bash -c "grep -q 'Type: regular' '$t/machine-id.stat' && grep -Eq 'Size: 0\$' '$t/machine-id.stat'"
 check "admin has an authorized key" bash -c "debugfs -R 'cat /home/admin/.ssh/authorized_keys' '$t/root.ext4' 2>/dev/null | grep -q '^ssh-'"
 check "sshd takes keys only" bash -c "debugfs -R 'cat /etc/ssh/sshd_config.d/ostd.conf' '$t/root.ext4' 2>/dev/null | grep -q '^PasswordAuthentication no'"
 if e2 root "stat /usr/bin/ostd" | grep -q "Type: regular"; then
@@ -90,7 +99,14 @@ if e2 root "stat /usr/bin/ostd" | grep -q "Type: regular"; then
   # which one is missing otherwise).
   mkdir -p "$t/root"
   debugfs -R "rdump /usr $t/root" "$t/root.ext4" 2>/dev/null
+  debugfs -R "rdump /etc $t/root" "$t/root.ext4" 2>/dev/null
   ln -s usr/lib "$t/root/lib"
+  # qemu-user finds a library under the prefix, but the host's kernel follows the
+  # symbolic links: the absolute ones (liblapack.so.3 -> /etc/alternatives/...) are made
+  # to point into the copy, as they would resolve on the box.
+  find "$t/root" -type l -lname '/*' -print0 | while IFS= read -r -d '' l; do
+    ln -sfn "$t/root$(readlink "$l")" "$l"
+  done
   check "the arm64 ostd runs on the image's libraries (qemu-user)" \
     bash -c "qemu-aarch64-static -L '$t/root' '$t/root/usr/bin/ostd' --version >'$t/version.txt' 2>&1"
   check "and is this tree's version" has "$t/version.txt" "$(dpkg-parsechangelog -l "$src/debian/changelog" -S Version | sed 's/-[^-]*$//')"

@@ -61,8 +61,10 @@ done
 
 # Made on the first boot by ostd-firstboot.service, so that no two boxes share them.
 rm -f "$root"/etc/ssh/ssh_host_*_key "$root"/etc/ssh/ssh_host_*_key.pub
+# The machine id: mmdebstrap's cleanup leaves /etc/machine-id empty after the hooks, as
+# machine-id(5) advises for an image; systemd makes one at boot over the read-only file
+# and the first boot commits it.
 rm -f "$root/var/lib/dbus/machine-id"
-echo uninitialized >"$root/etc/machine-id"
 echo ostd >"$root/etc/hostname"
 printf '127.0.0.1\tlocalhost\n127.0.1.1\tostd\n::1\tlocalhost ip6-localhost ip6-loopback\n' >"$root/etc/hosts"
 
